@@ -1,0 +1,364 @@
+//! The networks of a run with their optimizers, the iteration's snapshot of them, and their
+//! one full-batch update per iteration.
+
+use burn::module::Module;
+use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::tensor::activation::softmax;
+use burn::tensor::{Device, Tensor};
+use rand::Rng;
+
+use crate::env::{Map, N_ACTIONS};
+use crate::error::{Error, Result};
+use crate::losses::{Layout, Targets, squared_error, weighted_nll};
+use crate::nets::{FirstLayer, Mlp, MlpConfig, OneHotRows};
+use crate::optim::OptimizerKind;
+use crate::zlearn::{SHARE, pairs};
+
+/// A network, its optimizer and learning rate.
+#[derive(Clone)]
+pub struct Trained {
+    pub net: Mlp,
+    pub optim: ModuleOptimizer,
+    pub lr: f64,
+    /// Name used in errors and checkpoints: `policy_0`, `value_1`, `z_0_1`, ...
+    pub name: String,
+}
+
+impl Trained {
+    /// One optimizer step on `loss` (forward, backward, GradientsParams, step).
+    fn step(&mut self, loss: Tensor<1>) {
+        let grads = GradientsParams::from_grads(loss.backward(), &self.net);
+        self.net = self.optim.step(self.lr, self.net.clone(), grads);
+    }
+}
+
+/// Network sizes, learning rates and optimizer of an agent.
+#[derive(Clone, Debug)]
+pub struct AgentConfig {
+    pub hidden: Vec<usize>,
+    pub lr_policy: f64,
+    pub lr_value: f64,
+    pub lr_z: f64,
+    pub optimizer: OptimizerKind,
+}
+
+/// The networks of one method: per-task π_k and V_k (or Baseline-2's one compound π and V),
+/// and, for Z-sharing, one Z network per unordered pair.
+#[derive(Clone)]
+pub struct Agent {
+    pub policies: Vec<Trained>,
+    pub values: Vec<Trained>,
+    pub z: Vec<Trained>,
+    /// Input rows of π and V: free cells, or (task, cell) task-major for the compound nets.
+    task_rows: OneHotRows,
+    /// Input rows of Z: free cells.
+    cell_rows: OneHotRows,
+    n_tasks: usize,
+    n_cells: usize,
+    compound: bool,
+}
+
+/// π_k(·|s), V_k(s) and raw Z_ij(share|s) on every free cell at the iteration's parameters,
+/// and, on the fast path, the network outputs they came from (still in the autodiff graph,
+/// so the loss reuses this forward pass).
+pub struct Snapshot {
+    pub pi: Vec<Vec<[f32; N_ACTIONS]>>,
+    pub v: Vec<Vec<f32>>,
+    pub z_share: Vec<Vec<f32>>,
+    outputs: Option<Outputs>,
+}
+
+struct Outputs {
+    policy: Vec<Tensor<2>>,
+    value: Vec<Tensor<2>>,
+    z: Vec<Tensor<2>>,
+}
+
+/// The loss targets of every network for one iteration.
+pub struct AgentTargets {
+    pub policy: Vec<Targets>,
+    pub value: Vec<Targets>,
+    pub z: Vec<Targets>,
+}
+
+/// Loss values of one update (NaN where a network's batch was empty and it was skipped).
+#[derive(Clone, Debug, Default)]
+pub struct UpdateLosses {
+    pub policy: Vec<f32>,
+    pub value: Vec<f32>,
+    pub z: Vec<f32>,
+    pub skipped: usize,
+}
+
+/// The losses of one kind of network: on the snapshot's kept outputs when the targets are
+/// per row, else on a fresh forward pass over the samples' rows (the plain reference).
+fn group_losses<'a>(
+    nets: &'a [Trained],
+    targets: &'a [Targets],
+    rows: &'a OneHotRows,
+    kept: Option<&'a [Tensor<2>]>,
+    loss: fn(Tensor<2>, &Targets) -> Tensor<1>,
+) -> impl Iterator<Item = (String, Option<Tensor<1>>)> + 'a {
+    nets.iter().zip(targets).enumerate().map(move |(j, (trained, t))| {
+        let value = (!t.is_empty()).then(|| {
+            let outputs = match (t.layout(), kept) {
+                (Layout::PerRow, Some(kept)) => kept[j].clone(),
+                (Layout::PerRow, None) => trained.net.forward(rows, FirstLayer::Lookup),
+                (Layout::PerSample, _) => trained.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
+            };
+            loss(outputs, t)
+        });
+        (trained.name.clone(), value)
+    })
+}
+
+fn read(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().expect("f32 network outputs")
+}
+
+impl Agent {
+    /// Initialises every network from `rng` (the same seed gives the same weights).
+    pub fn new(
+        map: &Map,
+        compound: bool,
+        with_z: bool,
+        config: &AgentConfig,
+        device: &Device,
+        rng: &mut impl Rng,
+    ) -> Self {
+        let n = map.n_tasks();
+        let size_m = map.size_m();
+        let onehots: Vec<usize> = (0..map.cells.len()).map(|c| map.onehot(c)).collect();
+        let cell_rows = OneHotRows {
+            active: onehots.clone(),
+            per_row: 1,
+        };
+        let (task_rows, d_input, n_nets) = if compound {
+            let active = (0..n)
+                .flat_map(|k| onehots.iter().flat_map(move |&h| [h, size_m + k]))
+                .collect();
+            (OneHotRows { active, per_row: 2 }, size_m + n, 1)
+        } else {
+            (cell_rows.clone(), size_m, n)
+        };
+        let mut make = |d_in: usize, d_out: usize, lr: f64, name: String| {
+            let cfg = MlpConfig {
+                d_input: d_in,
+                hidden: config.hidden.clone(),
+                d_output: d_out,
+            };
+            Trained {
+                net: cfg.init(device, rng),
+                optim: config.optimizer.build(),
+                lr,
+                name,
+            }
+        };
+        let mut policies = Vec::new();
+        let mut values = Vec::new();
+        for k in 0..n_nets {
+            let tag = if compound {
+                "compound".to_string()
+            } else {
+                k.to_string()
+            };
+            policies.push(make(d_input, N_ACTIONS, config.lr_policy, format!("policy_{tag}")));
+            values.push(make(d_input, 1, config.lr_value, format!("value_{tag}")));
+        }
+        let z = if with_z {
+            pairs(n)
+                .into_iter()
+                .map(|(i, j)| make(size_m, 2, config.lr_z, format!("z_{i}_{j}")))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Agent {
+            policies,
+            values,
+            z,
+            task_rows,
+            cell_rows,
+            n_tasks: n,
+            n_cells: map.cells.len(),
+            compound,
+        }
+    }
+
+    /// Input row of (task, cell) for π and V.
+    pub fn row(&self, task: usize, cell: usize) -> usize {
+        if self.compound {
+            task * self.n_cells + cell
+        } else {
+            cell
+        }
+    }
+
+    /// Index of task k's policy and value network.
+    pub fn net_of(&self, task: usize) -> usize {
+        if self.compound { 0 } else { task }
+    }
+
+    pub fn n_task_rows(&self) -> usize {
+        self.task_rows.len()
+    }
+
+    /// Evaluates every network on all its rows (spec §6 step 1). `keep_graph` keeps the
+    /// outputs for [`Agent::update`] with the per-row layout.
+    pub fn snapshot(&self, keep_graph: bool) -> Result<Snapshot> {
+        let first = if keep_graph {
+            FirstLayer::Lookup
+        } else {
+            FirstLayer::Dense
+        };
+        let policy: Vec<Tensor<2>> = self
+            .policies
+            .iter()
+            .map(|t| t.net.forward(&self.task_rows, first))
+            .collect();
+        let value: Vec<Tensor<2>> = self
+            .values
+            .iter()
+            .map(|t| t.net.forward(&self.task_rows, first))
+            .collect();
+        let z: Vec<Tensor<2>> = self.z.iter().map(|t| t.net.forward(&self.cell_rows, first)).collect();
+
+        let probs = |logits: &Tensor<2>| read(softmax(logits.clone().detach(), 1));
+        let (f, n) = (self.n_cells, self.n_tasks);
+        let mut pi = vec![vec![[0.0; N_ACTIONS]; f]; n];
+        let mut v = vec![vec![0.0; f]; n];
+        let policy_probs: Vec<Vec<f32>> = policy.iter().map(probs).collect();
+        let value_out: Vec<Vec<f32>> = value.iter().map(|t| read(t.clone().detach())).collect();
+        for k in 0..n {
+            let net = self.net_of(k);
+            for c in 0..f {
+                let row = self.row(k, c);
+                pi[k][c].copy_from_slice(&policy_probs[net][row * N_ACTIONS..(row + 1) * N_ACTIONS]);
+                v[k][c] = value_out[net][row];
+            }
+        }
+        let z_share: Vec<Vec<f32>> = z
+            .iter()
+            .map(|t| probs(t).chunks(2).map(|p| p[SHARE]).collect())
+            .collect();
+        let all_finite = pi
+            .iter()
+            .flatten()
+            .flatten()
+            .chain(v.iter().flatten())
+            .chain(z_share.iter().flatten())
+            .all(|x| x.is_finite());
+        if !all_finite {
+            return Err(Error::Numerical(
+                "a network output is NaN or infinite at the iteration's snapshot".into(),
+            ));
+        }
+        let outputs = keep_graph.then_some(Outputs { policy, value, z });
+        Ok(Snapshot {
+            pi,
+            v,
+            z_share,
+            outputs,
+        })
+    }
+
+    /// Fresh, empty targets for every network.
+    pub fn targets(&self, layout: Layout) -> AgentTargets {
+        let rows = self.task_rows.len();
+        AgentTargets {
+            policy: self
+                .policies
+                .iter()
+                .map(|_| Targets::new(layout, rows, N_ACTIONS))
+                .collect(),
+            value: self.values.iter().map(|_| Targets::new(layout, rows, 3)).collect(),
+            z: self.z.iter().map(|_| Targets::new(layout, self.n_cells, 2)).collect(),
+        }
+    }
+
+    /// The loss of every network at the snapshot's parameters, without stepping, in
+    /// [`Agent::all`] order (None where a batch is empty).
+    pub fn losses(&self, snapshot: &Snapshot, targets: &AgentTargets) -> Vec<(String, Option<Tensor<1>>)> {
+        let kept = snapshot.outputs.as_ref();
+        let policy = group_losses(
+            &self.policies,
+            &targets.policy,
+            &self.task_rows,
+            kept.map(|o| &o.policy[..]),
+            weighted_nll,
+        );
+        let value = group_losses(
+            &self.values,
+            &targets.value,
+            &self.task_rows,
+            kept.map(|o| &o.value[..]),
+            squared_error,
+        );
+        let z = group_losses(
+            &self.z,
+            &targets.z,
+            &self.cell_rows,
+            kept.map(|o| &o.z[..]),
+            weighted_nll,
+        );
+        policy.chain(value).chain(z).collect()
+    }
+
+    /// One RMSProp step per network with a non-empty batch (spec §6 step 5; §9.4b: an empty
+    /// batch skips its network). Fails on a non-finite loss, naming the network.
+    pub fn update(&mut self, snapshot: Snapshot, targets: &AgentTargets) -> Result<UpdateLosses> {
+        let losses = self.losses(&snapshot, targets);
+        drop(snapshot);
+        let mut report = UpdateLosses::default();
+        let nets = self
+            .policies
+            .iter_mut()
+            .chain(self.values.iter_mut())
+            .chain(self.z.iter_mut());
+        let (np, nv) = (targets.policy.len(), targets.value.len());
+        for (idx, (trained, (name, loss))) in nets.zip(losses).enumerate() {
+            let value = match loss {
+                Some(loss) => {
+                    let value: f32 = loss.clone().into_scalar();
+                    if !value.is_finite() {
+                        return Err(Error::Numerical(format!("the loss of network {name} is {value}")));
+                    }
+                    trained.step(loss);
+                    value
+                }
+                None => {
+                    report.skipped += 1;
+                    f32::NAN
+                }
+            };
+            match idx {
+                i if i < np => report.policy.push(value),
+                i if i < np + nv => report.value.push(value),
+                _ => report.z.push(value),
+            }
+        }
+        Ok(report)
+    }
+
+    /// Every network, in checkpoint order.
+    pub fn all(&self) -> impl Iterator<Item = &Trained> {
+        self.policies.iter().chain(&self.values).chain(&self.z)
+    }
+
+    pub fn all_mut(&mut self) -> impl Iterator<Item = &mut Trained> {
+        self.policies
+            .iter_mut()
+            .chain(self.values.iter_mut())
+            .chain(self.z.iter_mut())
+    }
+
+    /// The device the networks live on.
+    pub fn device(&self) -> Device {
+        self.policies[0].net.layers[0].weight.device()
+    }
+
+    /// Number of parameters of all networks.
+    pub fn num_params(&self) -> usize {
+        self.all().map(|t| t.net.num_params()).sum()
+    }
+}

@@ -1,0 +1,199 @@
+//! Checkpoints: every network and optimizer state (Burn burnpack records), the RNG states,
+//! counters and curves, the map text and the config; written to a temporary folder and
+//! renamed into place.
+//!
+//! Layout of `checkpoint/`: `meta.json`, `map.toml`, `curves.csv`, `zmaps.csv`,
+//! `nets/<name>.bpk`, `optim/<name>.bpk`.
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::Agent;
+use crate::config::TrainConfig;
+use crate::env::Map;
+use crate::error::{Error, Result, read_text};
+use crate::io::{create_dir, replace_dir, write_atomic};
+use crate::methods::Method;
+use crate::train::{Run, stream};
+
+/// Bumped whenever the layout changes; newer checkpoints are refused, not misread.
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Meta {
+    format_version: u32,
+    sef_version: String,
+    map_name: String,
+    map_hash: String,
+    method: Method,
+    iteration: usize,
+    env_steps: u64,
+    networks: Vec<String>,
+    actions_rng: ChaCha8Rng,
+    shares_rng: ChaCha8Rng,
+    config: TrainConfig,
+}
+
+fn bytes_of(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| Error::io(path, e))
+}
+
+/// Writes the run's checkpoint to `dir` atomically (staged in a sibling, then renamed).
+pub fn save(run: &Run, dir: &Path) -> Result<()> {
+    let staged = dir.with_file_name(format!(
+        ".{}.staged",
+        dir.file_name().and_then(|n| n.to_str()).unwrap_or("checkpoint")
+    ));
+    if staged.exists() {
+        std::fs::remove_dir_all(&staged).map_err(|e| Error::io(&staged, e))?;
+    }
+    create_dir(&staged.join("nets"))?;
+    create_dir(&staged.join("optim"))?;
+    let meta = Meta {
+        format_version: FORMAT_VERSION,
+        sef_version: env!("CARGO_PKG_VERSION").to_string(),
+        map_name: run.map.name.clone(),
+        map_hash: run.map.hash(),
+        method: run.config.method,
+        iteration: run.iteration,
+        env_steps: run.env_steps,
+        networks: run.agent.all().map(|t| t.name.clone()).collect(),
+        actions_rng: run.actions.clone(),
+        shares_rng: run.shares.clone(),
+        config: run.config.clone(),
+    };
+    let record_err = |what: &str, e: burn::store::RecordError| {
+        Error::invalid(what.to_string(), format!("could not serialise: {e:?}"))
+    };
+    for t in run.agent.all() {
+        let net = t
+            .net
+            .clone()
+            .into_record()
+            .into_bytes()
+            .map_err(|e| record_err(&t.name, e))?;
+        write_atomic(&staged.join("nets").join(format!("{}.bpk", t.name)), &net)?;
+        let opt = t.optim.into_bytes().map_err(|e| record_err(&t.name, e))?;
+        write_atomic(&staged.join("optim").join(format!("{}.bpk", t.name)), &opt)?;
+    }
+    write_atomic(&staged.join("map.toml"), run.map.source.as_bytes())?;
+    write_atomic(&staged.join("curves.csv"), run.curves_csv().as_bytes())?;
+    write_atomic(&staged.join("zmaps.csv"), run.zmaps_csv().as_bytes())?;
+    let json = serde_json::to_string_pretty(&meta).expect("meta serializes");
+    write_atomic(&staged.join("meta.json"), json.as_bytes())?;
+    replace_dir(&staged, dir)
+}
+
+/// The checkpoint folder for `path`: a checkpoint folder itself, or a run folder holding one.
+pub fn resolve(path: &Path) -> Result<PathBuf> {
+    if path.join("meta.json").is_file() {
+        Ok(path.to_path_buf())
+    } else if path.join("checkpoint").join("meta.json").is_file() {
+        Ok(path.join("checkpoint"))
+    } else {
+        Err(Error::invalid(
+            path.display().to_string(),
+            "not a checkpoint: no meta.json here or in checkpoint/ below it",
+        ))
+    }
+}
+
+/// Loads a run from a checkpoint (or a run folder), checking that everything matches.
+pub fn load(path: &Path) -> Result<Run> {
+    let dir = resolve(path)?;
+    let meta_path = dir.join("meta.json");
+    let meta_text = read_text(&meta_path)?;
+    let version: serde_json::Value = serde_json::from_str(&meta_text).map_err(|e| {
+        Error::invalid(
+            meta_path.display().to_string(),
+            format!("corrupt checkpoint metadata: {e}"),
+        )
+    })?;
+    if let Some(v) = version
+        .get("format_version")
+        .and_then(|v| v.as_u64())
+        .filter(|&v| v > FORMAT_VERSION as u64)
+    {
+        return Err(Error::invalid(
+            meta_path.display().to_string(),
+            format!("checkpoint format {v} is newer than this sef understands ({FORMAT_VERSION}); upgrade sef"),
+        ));
+    }
+    let meta: Meta = serde_json::from_str(&meta_text).map_err(|e| {
+        Error::invalid(
+            meta_path.display().to_string(),
+            format!("corrupt checkpoint metadata: {e}"),
+        )
+    })?;
+
+    let map_path = dir.join("map.toml");
+    let mut map = Map::parse(&read_text(&map_path)?, &map_path.display().to_string())?;
+    if map.hash() != meta.map_hash || map.name != meta.map_name {
+        return Err(Error::invalid(
+            map_path.display().to_string(),
+            format!(
+                "the map does not match the checkpoint's (expected {} with hash {})",
+                meta.map_name, meta.map_hash
+            ),
+        ));
+    }
+    if let Some(table) = map.start_table.take() {
+        map.start_table = Some(meta.config.map.parent().unwrap_or(Path::new(".")).join(table));
+    }
+    let config = meta.config;
+    let mut agent = Agent::new(
+        &map,
+        config.method == Method::Compound,
+        config.method == Method::Z,
+        &config.agent_config(),
+        &config.backend.device()?,
+        &mut stream(0, 0),
+    );
+    let names: Vec<String> = agent.all().map(|t| t.name.clone()).collect();
+    if names != meta.networks {
+        return Err(Error::invalid(
+            meta_path.display().to_string(),
+            format!("networks {:?} do not match the method's {names:?}", meta.networks),
+        ));
+    }
+    for t in agent.all_mut() {
+        let net_path = dir.join("nets").join(format!("{}.bpk", t.name));
+        let bad = |e: burn::store::RecordError| {
+            Error::invalid(
+                net_path.display().to_string(),
+                format!("cannot load network {}: {e:?}", t.name),
+            )
+        };
+        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes_of(&net_path)?)).map_err(bad)?;
+        t.net = t.net.clone().try_load_record(record).map_err(bad)?;
+        let opt_path = dir.join("optim").join(format!("{}.bpk", t.name));
+        let bytes = bytes_of(&opt_path)?;
+        t.optim = t.optim.clone().from_bytes(Bytes::from_bytes_vec(bytes)).map_err(|e| {
+            Error::invalid(
+                opt_path.display().to_string(),
+                format!("cannot load optimizer state of {}: {e:?}", t.name),
+            )
+        })?;
+    }
+    let mut run = Run::with_agent(config, map, agent)?;
+    run.iteration = meta.iteration;
+    run.env_steps = meta.env_steps;
+    run.actions = meta.actions_rng;
+    run.shares = meta.shares_rng;
+    run.curves = csv_body(&read_text(&dir.join("curves.csv"))?);
+    run.zmaps = csv_body(&read_text(&dir.join("zmaps.csv"))?);
+    Ok(run)
+}
+
+/// A CSV file without its header line.
+fn csv_body(text: &str) -> String {
+    text.split_once('\n')
+        .map(|(_, body)| body.to_string())
+        .unwrap_or_default()
+}

@@ -1,0 +1,75 @@
+//! Exact ground truth (spec §3): BFS distance fields, optimal actions, redundant steps.
+
+use std::collections::VecDeque;
+
+use super::grid::{N_ACTIONS, next_cell};
+use super::map::Map;
+
+/// Shortest number of moves from every free cell to one task's goal, under the move rule of
+/// [`next_cell`]. Moves are symmetric, so a BFS from the goal gives the distance to it.
+#[derive(Clone, Debug)]
+pub struct DistanceField {
+    dist: Vec<Option<u32>>,
+}
+
+impl DistanceField {
+    pub fn new(map: &Map, task: usize) -> Self {
+        let mut dist = vec![None; map.cells.len()];
+        let goal = map.goals[task];
+        dist[goal] = Some(0);
+        let mut queue = VecDeque::from([goal]);
+        while let Some(c) = queue.pop_front() {
+            let d = dist[c].expect("queued cells have a distance");
+            for a in 0..N_ACTIONS {
+                let n = next_cell(map, c, a);
+                if dist[n].is_none() {
+                    dist[n] = Some(d + 1);
+                    queue.push_back(n);
+                }
+            }
+        }
+        DistanceField { dist }
+    }
+
+    /// Distance of free cell `cell`, None when the goal cannot be reached from it.
+    pub fn get(&self, cell: usize) -> Option<u32> {
+        self.dist[cell]
+    }
+
+    /// Distance of a cell of a validated map (every cell reaches every goal).
+    pub fn at(&self, cell: usize) -> u32 {
+        self.dist[cell].expect("validated maps reach every goal from every cell")
+    }
+
+    /// Bitmask of the optimal actions at `cell`: those minimising `1 + d(next)`.
+    /// Away from the goal these are the moves that bring d down by one; on the goal cell
+    /// (an episode may start there) they are the blocked moves, which end it in one action.
+    pub fn optimal_actions(&self, map: &Map, cell: usize) -> u8 {
+        let cost = |a| self.at(next_cell(map, cell, a));
+        let best = (0..N_ACTIONS).map(cost).min().expect("8 actions");
+        (0..N_ACTIONS)
+            .filter(|&a| cost(a) == best)
+            .fold(0u8, |m, a| m | (1 << a))
+    }
+}
+
+/// Distance fields of every task of a map.
+pub fn distance_fields(map: &Map) -> Vec<DistanceField> {
+    (0..map.n_tasks()).map(|k| DistanceField::new(map, k)).collect()
+}
+
+/// Redundant steps of one episode, our definition: actions taken + remaining distance at
+/// the end - distance from the start (0 for an optimal episode). `states` holds s_0..s_n.
+pub fn redundant_steps(field: &DistanceField, states: &[usize]) -> f32 {
+    let n = states.len() - 1;
+    n as f32 + field.at(states[n]) as f32 - field.at(states[0]) as f32
+}
+
+/// Redundant steps as the authors' code logs them (HEAD rollout_thread.py:71):
+/// `step + d(s_{n-1}) - d(s_0)`, with step = n on success and L + 1 on truncation.
+/// About one more than [`redundant_steps`]; kept so figures compare with the paper's.
+pub fn redundant_steps_code(field: &DistanceField, states: &[usize], terminated: bool) -> f32 {
+    let n = states.len() - 1;
+    let step = if terminated { n } else { n + 1 };
+    step as f32 + field.at(states[n - 1]) as f32 - field.at(states[0]) as f32
+}

@@ -1,0 +1,92 @@
+//! Start schedules (spec §1.4): every task, and every method, starts episode e of iteration
+//! `it` from the same cell: either drawn uniformly over free cells from the run's seed, or
+//! read from the authors' fixed tables for exact replication.
+
+use std::path::Path;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::map::{Map, Pos};
+use crate::error::{Error, Result, read_text};
+
+/// Which start cells an iteration uses.
+#[derive(Clone, Debug)]
+pub enum StartSchedule {
+    /// Uniform over free cells (goal cells included, as the authors drew them), from the seed.
+    Seeded { seed: u64, n_cells: usize },
+    /// The authors' table: list `it % len`, its first E entries (free-cell ids).
+    Table(Vec<Vec<usize>>),
+}
+
+/// Stream id that keeps start draws apart from every other random stream of a run.
+const START_STREAM: u64 = 0x5354_4152_5453;
+
+impl StartSchedule {
+    pub fn seeded(map: &Map, seed: u64) -> Self {
+        StartSchedule::Seeded {
+            seed,
+            n_cells: map.cells.len(),
+        }
+    }
+
+    /// Reads an authors' start table (`sxsy_*.txt`: one list per line, "x,y" pairs).
+    pub fn load_table(map: &Map, path: &Path) -> Result<Self> {
+        let text = read_text(path)?;
+        let mut lists = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let at = || format!("{}: line {}", path.display(), i + 1);
+            let mut list = Vec::new();
+            for pair in line.split_whitespace() {
+                let parsed = pair
+                    .split_once(',')
+                    .and_then(|(x, y)| Some(Pos::new(x.parse().ok()?, y.parse().ok()?)));
+                let p = parsed.ok_or_else(|| Error::invalid(at(), format!("{pair:?} is not a start cell \"x,y\"")))?;
+                let cell = map.cell_at(p).ok_or_else(|| {
+                    Error::invalid(at(), format!("start cell {p} is not a free cell of map {}", map.name))
+                })?;
+                list.push(cell);
+            }
+            if let Some(first) = lists.first().map(Vec::len).filter(|&n| n != list.len()) {
+                return Err(Error::invalid(
+                    at(),
+                    format!("expected {first} start cells like the first list, found {}", list.len()),
+                ));
+            }
+            lists.push(list);
+        }
+        if lists.is_empty() {
+            return Err(Error::invalid(
+                path.display().to_string(),
+                "no start lists in the table",
+            ));
+        }
+        Ok(StartSchedule::Table(lists))
+    }
+
+    /// Largest number of episodes per task the schedule can serve.
+    pub fn max_episodes(&self) -> usize {
+        match self {
+            StartSchedule::Seeded { .. } => usize::MAX,
+            StartSchedule::Table(lists) => lists[0].len(),
+        }
+    }
+
+    /// The `episodes` start cells of iteration `iteration` (1-based), the same for every task.
+    pub fn starts(&self, iteration: usize, episodes: usize) -> Vec<usize> {
+        match self {
+            StartSchedule::Seeded { seed, n_cells } => {
+                // A generator per iteration: the starts do not depend on what else the run drew.
+                let mut rng = ChaCha8Rng::seed_from_u64(*seed);
+                rng.set_stream(START_STREAM);
+                rng.set_word_pos(iteration as u128 * 1024);
+                (0..episodes).map(|_| rng.random_range(0..*n_cells)).collect()
+            }
+            StartSchedule::Table(lists) => lists[iteration % lists.len()][..episodes].to_vec(),
+        }
+    }
+}

@@ -1,0 +1,50 @@
+//! Atomic output: every file is written to a temporary sibling and renamed into place, so a
+//! run killed at any moment leaves either the old complete file or the new one.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+fn temp_sibling(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
+}
+
+/// Writes `bytes` to `path` atomically (temp file, fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temp_sibling(path);
+    let result = (|| {
+        let mut f = fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
+}
+
+/// Creates a folder and its parents, naming it in the error.
+pub fn create_dir(path: &Path) -> Result<()> {
+    fs::create_dir_all(path).map_err(|e| Error::io(path, e))
+}
+
+/// Replaces folder `dest` by the complete folder `staged` (same parent): the old one is moved
+/// aside first, so at every instant one complete folder exists under a known name.
+pub fn replace_dir(staged: &Path, dest: &Path) -> Result<()> {
+    let old = temp_sibling(dest).with_extension("old");
+    if dest.exists() {
+        fs::rename(dest, &old).map_err(|e| Error::io(dest, e))?;
+    }
+    fs::rename(staged, dest).map_err(|e| Error::io(dest, e))?;
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
+    }
+    Ok(())
+}

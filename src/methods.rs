@@ -1,0 +1,243 @@
+//! The four methods of the paper, one iteration each (spec §6, §8): snapshot, rollouts,
+//! returns and advantages, the method's batches, one update per network.
+
+use std::time::Instant;
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::{Agent, AgentTargets, UpdateLosses};
+use crate::env::{DistanceField, Map, Oracle, StartSchedule};
+use crate::error::Result;
+use crate::losses::Layout;
+use crate::rollout::{ActionStats, EpisodeStats, Sample, returns_and_advantages, run_episode, sample_action};
+use crate::sharing::{SharedBatches, Variant, build_batches};
+use crate::zlearn::{ZAdvantage, ZShare, z_samples};
+
+/// The methods, as named on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Baseline-1: one A2C learner per task, no sharing.
+    Independent,
+    /// Baseline-2: one task-conditioned policy and value on [state ‖ task].
+    Compound,
+    /// SEF with the oracle's share decisions.
+    Oracle,
+    /// SEF with the learned sharing agent Z.
+    Z,
+}
+
+impl Method {
+    pub const ALL: [Method; 4] = [Method::Independent, Method::Compound, Method::Oracle, Method::Z];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Independent => "independent",
+            Method::Compound => "compound",
+            Method::Oracle => "oracle",
+            Method::Z => "z",
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The hyper-parameters one iteration needs.
+#[derive(Clone, Debug)]
+pub struct IterationParams {
+    pub rollouts: usize,
+    pub gamma: f32,
+    pub lambda: f32,
+    pub clip: f32,
+    pub z_c: f32,
+    pub p_z: f32,
+    pub variant: Variant,
+    pub z_advantage: ZAdvantage,
+    pub layout: Layout,
+}
+
+/// What a run holds fixed: the world and its ground truth.
+pub struct World<'a> {
+    pub map: &'a Map,
+    pub fields: &'a [DistanceField],
+    pub oracle: Option<&'a Oracle>,
+    pub starts: &'a StartSchedule,
+}
+
+/// Per-task measurements of one iteration.
+#[derive(Clone, Debug, Default)]
+pub struct TaskLog {
+    pub stats: EpisodeStats,
+    /// Entries in the task's policy batch (own kept + shared accepted).
+    pub policy_batch: usize,
+    pub shared_in: usize,
+    pub own_clipped: usize,
+}
+
+/// Wall time of the parts of an iteration, in seconds.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Timing {
+    pub snapshot: f64,
+    pub rollouts: f64,
+    pub loss: f64,
+    pub update: f64,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct IterationLog {
+    pub tasks: Vec<TaskLog>,
+    pub losses: UpdateLosses,
+    /// Raw Z(share|s) per pair and cell at this iteration's snapshot (Z-sharing only).
+    pub z_share: Vec<Vec<f32>>,
+    pub timing: Timing,
+}
+
+/// The random streams of a run's iterations.
+pub struct Streams<'a, R: Rng> {
+    pub actions: &'a mut R,
+    pub shares: &'a mut R,
+}
+
+/// Runs iteration `iteration` (1-based) of `method` and updates `agent`.
+pub fn iterate<R: Rng>(
+    method: Method,
+    agent: &mut Agent,
+    world: &World,
+    params: &IterationParams,
+    iteration: usize,
+    rng: Streams<R>,
+) -> Result<IterationLog> {
+    let n = world.map.n_tasks();
+    let n_cells = world.map.cells.len();
+    let t0 = Instant::now();
+    // Step 1: the snapshot (π_old, V, Z) on every free cell.
+    let snapshot = agent.snapshot(params.layout == Layout::PerRow)?;
+    let t1 = Instant::now();
+
+    // Steps 2-3: E episodes per task from the shared starts, then R_t and A_t.
+    let starts = world.starts.starts(iteration, params.rollouts);
+    let mut samples: Vec<Vec<Sample>> = vec![Vec::new(); n];
+    let mut tasks = Vec::with_capacity(n);
+    for (k, task_samples) in samples.iter_mut().enumerate() {
+        let pi = &snapshot.pi[k];
+        let episodes: Vec<_> = starts
+            .iter()
+            .map(|&s| run_episode(world.map, k, s, |c| sample_action(&pi[c], rng.actions)))
+            .collect();
+        for ep in &episodes {
+            let (ret, adv) = returns_and_advantages(ep, &snapshot.v[k], params.gamma, params.lambda);
+            for t in 0..ep.len() {
+                task_samples.push(Sample {
+                    cell: ep.states[t],
+                    action: ep.actions[t],
+                    ret: ret[t],
+                    adv: adv[t],
+                });
+            }
+        }
+        tasks.push(TaskLog {
+            stats: EpisodeStats::of(&episodes, &world.fields[k]),
+            ..Default::default()
+        });
+    }
+    let t2 = Instant::now();
+
+    // Step 4/5: the method's batches.
+    let mut targets: AgentTargets = agent.targets(params.layout);
+    for (k, task_samples) in samples.iter().enumerate() {
+        let net = agent.net_of(k);
+        for s in task_samples {
+            targets.value[net].push_return(agent.row(k, s.cell), s.ret);
+        }
+    }
+    let sharing = match method {
+        Method::Independent | Method::Compound => None,
+        Method::Oracle | Method::Z => Some(ActionStats::new(n_cells, &samples)),
+    };
+    match (method, &sharing) {
+        (Method::Oracle, Some(stats)) => {
+            let oracle = world.oracle.expect("oracle runs are built with an oracle");
+            let b = build_batches(
+                &samples,
+                &snapshot.pi,
+                oracle,
+                stats,
+                params.variant,
+                params.clip,
+                rng.shares,
+            );
+            fill_shared(&mut targets, &mut tasks, b);
+        }
+        (Method::Z, Some(stats)) => {
+            let zshare = ZShare::new(n, &snapshot.z_share, params.z_c);
+            let b = build_batches(
+                &samples,
+                &snapshot.pi,
+                &zshare,
+                stats,
+                params.variant,
+                params.clip,
+                rng.shares,
+            );
+            fill_shared(&mut targets, &mut tasks, b);
+            // Eqs. (6)-(10): Z's samples from this batch.
+            for (p, zs) in z_samples(stats, n_cells, n, params.z_advantage, params.p_z)
+                .into_iter()
+                .enumerate()
+            {
+                for s in zs {
+                    targets.z[p].push_class(s.cell, s.label, s.weight);
+                }
+            }
+        }
+        _ => {
+            // Baselines: every own sample with T = A.
+            for (k, task_samples) in samples.iter().enumerate() {
+                let net = agent.net_of(k);
+                for s in task_samples {
+                    targets.policy[net].push_class(agent.row(k, s.cell), s.action, s.adv);
+                }
+                tasks[k].policy_batch = task_samples.len();
+            }
+        }
+    }
+    let t3 = Instant::now();
+    let z_share = if method == Method::Z {
+        snapshot.z_share.clone()
+    } else {
+        Vec::new()
+    };
+    let losses = agent.update(snapshot, &targets).map_err(|e| match e {
+        crate::error::Error::Numerical(m) => crate::error::Error::Numerical(format!("iteration {iteration}: {m}")),
+        e => e,
+    })?;
+    let t4 = Instant::now();
+    let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
+    Ok(IterationLog {
+        tasks,
+        losses,
+        z_share,
+        timing: Timing {
+            snapshot: secs(t0, t1),
+            rollouts: secs(t1, t2),
+            loss: secs(t2, t3),
+            update: secs(t3, t4),
+        },
+    })
+}
+
+fn fill_shared(targets: &mut AgentTargets, tasks: &mut [TaskLog], b: SharedBatches) {
+    for (i, entries) in b.entries.iter().enumerate() {
+        for e in entries {
+            targets.policy[i].push_class(e.cell, e.action, e.weight);
+        }
+        tasks[i].policy_batch = entries.len();
+        tasks[i].shared_in = b.shared_in[i];
+        tasks[i].own_clipped = b.own_clipped[i];
+    }
+}

@@ -1,0 +1,89 @@
+//! Optimizers: TF1's RMSProp as the authors ran it (spec §6), and Burn's own as a choice.
+
+use burn::optim::{LearningRate, ModuleOptimizer, Optimizer, RecordState, RmsPropConfig, StateSink, StateSource};
+use burn::tensor::{Device, Tensor};
+use serde::{Deserialize, Serialize};
+
+/// TF1 `tf.train.RMSPropOptimizer` with momentum 0, not centered:
+/// `ms ← ρ·ms + (1−ρ)·g²;  θ ← θ − lr·g / sqrt(ms + ε)`, with `ms` starting at 1.0.
+/// (Burn's and PyTorch's RMSProp start `ms` at 0 and put ε outside the root: much larger
+/// first steps.)
+#[derive(Clone, Debug)]
+pub struct Tf1RmsProp {
+    pub decay: f32,
+    pub epsilon: f32,
+    pub initial_mean_square: f32,
+}
+
+impl Default for Tf1RmsProp {
+    fn default() -> Self {
+        Tf1RmsProp {
+            decay: 0.9,
+            epsilon: 1e-10,
+            initial_mean_square: 1.0,
+        }
+    }
+}
+
+/// The running mean of squared gradients of one parameter.
+#[derive(Clone)]
+pub struct MeanSquare<const D: usize> {
+    pub ms: Tensor<D>,
+}
+
+impl<const D: usize> RecordState for MeanSquare<D> {
+    fn state_flatten(&self, prefix: &str, out: &mut StateSink) {
+        out.push_tensor(prefix, "ms", self.ms.clone().into_data());
+    }
+
+    fn state_unflatten(prefix: &str, src: &mut StateSource, device: &Device) -> Option<Self> {
+        Some(MeanSquare {
+            ms: Tensor::from_data(src.take_tensor(prefix, "ms")?, device),
+        })
+    }
+}
+
+impl Optimizer for Tf1RmsProp {
+    type State<const D: usize> = MeanSquare<D>;
+
+    fn step<const D: usize>(
+        &self,
+        lr: LearningRate,
+        tensor: Tensor<D>,
+        grad: Tensor<D>,
+        state: Option<MeanSquare<D>>,
+    ) -> (Tensor<D>, Option<MeanSquare<D>>) {
+        let ms = match state {
+            Some(s) => s.ms,
+            None => Tensor::full(tensor.shape(), self.initial_mean_square, &tensor.device()),
+        };
+        let ms = ms.mul_scalar(self.decay) + grad.clone().powi_scalar(2).mul_scalar(1.0 - self.decay);
+        let update = grad.div(ms.clone().add_scalar(self.epsilon).sqrt()).mul_scalar(lr);
+        (tensor - update, Some(MeanSquare { ms }))
+    }
+
+    fn to_device<const D: usize>(state: MeanSquare<D>, device: &Device) -> MeanSquare<D> {
+        MeanSquare {
+            ms: state.ms.to_device(device),
+        }
+    }
+}
+
+/// Which optimizer every network uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OptimizerKind {
+    /// TF1 RMSProp with the authors' settings (the default).
+    Tf1Rmsprop,
+    /// Burn's `RmsPropConfig` with its defaults (α 0.99, momentum 0.9, ε 1e-5, ms from 0).
+    BurnRmsprop,
+}
+
+impl OptimizerKind {
+    pub fn build(self) -> ModuleOptimizer {
+        match self {
+            OptimizerKind::Tf1Rmsprop => ModuleOptimizer::from(Tf1RmsProp::default()),
+            OptimizerKind::BurnRmsprop => RmsPropConfig::new().init(),
+        }
+    }
+}

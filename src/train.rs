@@ -1,0 +1,232 @@
+//! A training run: config, seeds, the iteration loop, progress, `curves.csv`, checkpoints.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::agent::Agent;
+use crate::checkpoint;
+use crate::config::{Starts, TrainConfig};
+use crate::env::{DistanceField, Map, Oracle, StartSchedule, distance_fields};
+use crate::error::{Error, Result};
+use crate::io::{create_dir, write_atomic};
+use crate::methods::{IterationLog, Method, Streams, World, iterate};
+use crate::zlearn::pairs;
+
+/// Stream ids of the run's generators, all seeded from the run's seed.
+const INIT_STREAM: u64 = 1;
+const ACTION_STREAM: u64 = 2;
+const SHARE_STREAM: u64 = 3;
+
+/// Columns of `curves.csv`: one row per iteration per task.
+pub const CURVE_HEADER: &str = "iteration,env_steps,task,redundant_steps,redundant_steps_code,return,success_rate,policy_batch,shared_in,own_clipped,policy_loss,value_loss";
+
+/// Columns of `zmaps.csv`: raw Z_ij(share|s) on every free cell at recorded iterations.
+pub const ZMAP_HEADER: &str = "iteration,task_i,task_j,x,y,z_share";
+
+/// A run in progress: everything that changes from iteration to iteration lives here, so a
+/// checkpoint of it resumes exactly.
+pub struct Run {
+    pub config: TrainConfig,
+    pub map: Map,
+    pub fields: Vec<DistanceField>,
+    pub oracle: Option<Oracle>,
+    pub starts: StartSchedule,
+    pub agent: Agent,
+    pub actions: ChaCha8Rng,
+    pub shares: ChaCha8Rng,
+    /// Completed iterations.
+    pub iteration: usize,
+    /// Cumulative transitions over all tasks (the paper's x-axis).
+    pub env_steps: u64,
+    /// `curves.csv` rows written so far (without header).
+    pub curves: String,
+    /// `zmaps.csv` rows (without header).
+    pub zmaps: String,
+}
+
+/// The seeded generator of one stream.
+pub fn stream(seed: u64, id: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(id);
+    rng
+}
+
+impl Run {
+    /// Loads the map named by the config and initialises the networks from the seed.
+    pub fn new(config: TrainConfig) -> Result<Run> {
+        config.validate()?;
+        let map = Map::load(&config.map)?;
+        let agent = Agent::new(
+            &map,
+            config.method == Method::Compound,
+            config.method == Method::Z,
+            &config.agent_config(),
+            &config.backend.device()?,
+            &mut stream(config.seed, INIT_STREAM),
+        );
+        Run::with_agent(config, map, agent)
+    }
+
+    /// A run at iteration 0 around given networks (also the base a checkpoint loads into).
+    pub fn with_agent(config: TrainConfig, map: Map, agent: Agent) -> Result<Run> {
+        let fields = distance_fields(&map);
+        let oracle = match config.method {
+            Method::Oracle => Some(Oracle::new(&map, &fields, config.oracle).ok_or_else(|| {
+                Error::invalid(
+                    "config field `oracle`",
+                    format!("map {} has no regions; use \"auto\" or \"computed\"", map.name),
+                )
+            })?),
+            _ => None,
+        };
+        let starts = match config.starts {
+            Starts::Seeded => StartSchedule::seeded(&map, config.seed),
+            Starts::Table => {
+                let path = map.start_table.as_ref().ok_or_else(|| {
+                    Error::invalid(
+                        "config field `starts`",
+                        format!("map {} names no start_table; use \"seeded\"", map.name),
+                    )
+                })?;
+                StartSchedule::load_table(&map, path)?
+            }
+        };
+        if config.rollouts > starts.max_episodes() {
+            return Err(Error::invalid(
+                "config field `rollouts`",
+                format!(
+                    "the start table has {} starts per iteration, fewer than rollouts = {}",
+                    starts.max_episodes(),
+                    config.rollouts
+                ),
+            ));
+        }
+        Ok(Run {
+            actions: stream(config.seed, ACTION_STREAM),
+            shares: stream(config.seed, SHARE_STREAM),
+            config,
+            map,
+            fields,
+            oracle,
+            starts,
+            agent,
+            iteration: 0,
+            env_steps: 0,
+            curves: String::new(),
+            zmaps: String::new(),
+        })
+    }
+
+    pub fn done(&self) -> bool {
+        self.iteration >= self.config.iterations
+    }
+
+    /// Runs the next iteration and appends its rows to the curves.
+    pub fn step(&mut self) -> Result<IterationLog> {
+        let it = self.iteration + 1;
+        let world = World {
+            map: &self.map,
+            fields: &self.fields,
+            oracle: self.oracle.as_ref(),
+            starts: &self.starts,
+        };
+        let streams = Streams {
+            actions: &mut self.actions,
+            shares: &mut self.shares,
+        };
+        let log = iterate(
+            self.config.method,
+            &mut self.agent,
+            &world,
+            &self.config.iteration_params(),
+            it,
+            streams,
+        )?;
+        self.iteration = it;
+        self.env_steps += log.tasks.iter().map(|t| t.stats.steps as u64).sum::<u64>();
+        for (k, t) in log.tasks.iter().enumerate() {
+            let net = self.agent.net_of(k);
+            let s = &t.stats;
+            writeln!(
+                self.curves,
+                "{it},{},{k},{},{},{},{},{},{},{},{},{}",
+                self.env_steps,
+                s.redundant_steps,
+                s.redundant_steps_code,
+                s.mean_return,
+                s.success_rate,
+                t.policy_batch,
+                t.shared_in,
+                t.own_clipped,
+                log.losses.policy[net],
+                log.losses.value[net],
+            )
+            .expect("writing to a String");
+        }
+        if !log.z_share.is_empty() && (it == 1 || it.is_multiple_of(self.config.zmap_every)) {
+            for ((i, j), row) in pairs(self.map.n_tasks()).into_iter().zip(&log.z_share) {
+                for (p, z) in self.map.cells.iter().zip(row) {
+                    writeln!(self.zmaps, "{it},{i},{j},{},{},{z}", p.x, p.y).expect("writing to a String");
+                }
+            }
+        }
+        Ok(log)
+    }
+
+    /// The curves so far as CSV text.
+    pub fn curves_csv(&self) -> String {
+        format!("{CURVE_HEADER}\n{}", self.curves)
+    }
+
+    /// Z's share probabilities as CSV.
+    pub fn zmaps_csv(&self) -> String {
+        format!("{ZMAP_HEADER}\n{}", self.zmaps)
+    }
+
+    /// Writes curves, Z maps and a checkpoint to `out`, each atomically.
+    pub fn save(&self, out: &Path) -> Result<()> {
+        write_atomic(&out.join("curves.csv"), self.curves_csv().as_bytes())?;
+        if self.config.method == Method::Z {
+            write_atomic(&out.join("zmaps.csv"), self.zmaps_csv().as_bytes())?;
+        }
+        checkpoint::save(self, &out.join("checkpoint"))
+    }
+
+    /// Trains to the configured number of iterations, checkpointing into `out`.
+    pub fn train(&mut self, out: &Path, progress: bool) -> Result<()> {
+        create_dir(out)?;
+        write_atomic(&out.join("config.toml"), self.config.to_toml().as_bytes())?;
+        let bar = if progress {
+            ProgressBar::new(self.config.iterations as u64)
+        } else {
+            ProgressBar::hidden()
+        };
+        bar.set_style(
+            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} it  {msg}  ETA {eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_prefix(format!("{} {}", self.config.method, self.map.name));
+        bar.set_position(self.iteration as u64);
+        let start = Instant::now();
+        let steps_at_start = self.env_steps;
+        while !self.done() {
+            let log = self.step()?;
+            let mean_redundant =
+                log.tasks.iter().map(|t| t.stats.redundant_steps).sum::<f32>() / log.tasks.len() as f32;
+            let rate = (self.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            bar.set_message(format!("{:.0} steps/s  redundant {mean_redundant:.2}", rate));
+            bar.set_position(self.iteration as u64);
+            if self.iteration.is_multiple_of(self.config.checkpoint_every) && !self.done() {
+                self.save(out)?;
+            }
+        }
+        bar.finish_and_clear();
+        self.save(out)
+    }
+}

@@ -1,0 +1,9 @@
+//! sef's integration tests: one crate, a module per concern (one binary builds faster).
+
+mod sef_tests {
+    pub mod cli;
+    pub mod common;
+    pub mod env;
+    pub mod learning;
+    pub mod math;
+}

@@ -1,0 +1,107 @@
+//! The `sef` binary as a user runs it.
+
+use std::process::{Command, Output};
+
+use super::common::repo;
+
+fn sef(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sef"))
+        .args(args)
+        .current_dir(repo(""))
+        .output()
+        .expect("sef runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn map_check_passes_on_every_shipped_map() {
+    for name in ["map1", "map1_v323", "map2", "map4_nowall"] {
+        let o = sef(&["map", "check", &format!("configs/maps/{name}.toml")]);
+        assert!(o.status.success(), "{}", text(&o));
+        assert!(text(&o).contains("is a valid map"), "{}", text(&o));
+    }
+    let o = sef(&["map", "check", "configs/maps/map2.toml"]);
+    let t = text(&o);
+    assert!(
+        t.contains("216 free cells, 4 tasks") && t.contains("region A: 113 cells"),
+        "{t}"
+    );
+}
+
+#[test]
+fn bad_input_exits_non_zero_with_the_file_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "name = \"b\"\ngrid = \"\"\"\n####\n#0x#\n####\n\"\"\"\n").unwrap();
+    let o = sef(&["map", "check", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let t = text(&o);
+    assert!(
+        t.contains("bad.toml: grid row 1, column 2: unknown character 'x'") && !t.contains("panicked"),
+        "{t}"
+    );
+    let o = sef(&["train", "--method", "sarsa"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("invalid value 'sarsa'"), "{}", text(&o));
+}
+
+#[test]
+fn train_writes_config_curves_and_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = sef(&[
+        "train",
+        "--map",
+        "configs/maps/map2.toml",
+        "--method",
+        "z",
+        "--rollouts",
+        "2",
+        "--iterations",
+        "3",
+        "--seed",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    let mut lines = curves.lines();
+    assert!(
+        lines
+            .next()
+            .unwrap()
+            .starts_with("iteration,env_steps,task,redundant_steps,")
+    );
+    assert_eq!(lines.count(), 3 * 4);
+    assert!(out.join("config.toml").is_file() && out.join("zmaps.csv").is_file());
+    assert!(out.join("checkpoint/meta.json").is_file() && out.join("checkpoint/nets/z_2_3.bpk").is_file());
+    // The written config is a valid config that reproduces the run's settings.
+    let cfg = sef::TrainConfig::load(&out.join("config.toml")).unwrap();
+    assert_eq!((cfg.rollouts, cfg.iterations, cfg.seed), (2, 3, 1));
+}
+
+#[test]
+fn map_show_writes_the_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = sef(&[
+        "map",
+        "show",
+        "configs/maps/map2.toml",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    for name in ["map", "regions", "oracle", "distance"] {
+        let png = std::fs::read(dir.path().join(format!("{name}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{name}");
+        assert!(dir.path().join(format!("{name}.svg")).is_file());
+    }
+}

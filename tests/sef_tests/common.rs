@@ -1,0 +1,32 @@
+//! Helpers shared by the test modules.
+
+use std::path::PathBuf;
+
+use sef::env::Map;
+
+/// A path under the repository root.
+pub fn repo(path: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// One of the shipped maps by file stem.
+pub fn shipped(name: &str) -> Map {
+    Map::load(&repo(&format!("configs/maps/{name}.toml"))).expect("shipped maps are valid")
+}
+
+/// A map from a grid written inline (no regions).
+pub fn grid(rows: &str) -> Map {
+    Map::parse(&format!("name = \"t\"\ngrid = \"\"\"\n{rows}\n\"\"\"\n"), "inline").expect("valid test map")
+}
+
+/// The error message of parsing `text` as a map.
+pub fn map_error(text: &str) -> String {
+    Map::parse(text, "bad.toml")
+        .expect_err("the map must be rejected")
+        .to_string()
+}
+
+/// Free-cell id at (x, y).
+pub fn cell(map: &Map, x: usize, y: usize) -> usize {
+    map.cell_at(sef::env::Pos::new(x, y)).expect("a free cell")
+}

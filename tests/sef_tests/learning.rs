@@ -1,0 +1,67 @@
+//! Learning and reproducibility of whole runs.
+
+use super::common::repo;
+use sef::{Method, Run, TrainConfig};
+
+fn config(method: Method, iterations: usize, seed: u64) -> TrainConfig {
+    TrainConfig {
+        map: repo("configs/maps/map1.toml"),
+        method,
+        rollouts: 8,
+        iterations,
+        seed,
+        ..TrainConfig::default()
+    }
+}
+
+/// Mean redundant steps over tasks per iteration.
+fn curve(run: &mut Run) -> Vec<f32> {
+    let mut out = Vec::new();
+    while !run.done() {
+        let log = run.step().unwrap();
+        out.push(log.tasks.iter().map(|t| t.stats.redundant_steps).sum::<f32>() / log.tasks.len() as f32);
+    }
+    out
+}
+
+fn mean(xs: &[f32]) -> f32 {
+    xs.iter().sum::<f32>() / xs.len() as f32
+}
+
+#[test]
+fn every_method_learns_the_gated_map() {
+    // 400 iterations of E = 8 (about 5 s a method in release mode), the methods side by side.
+    // Measured over seeds 1-2: the last 50 iterations average 2-31 redundant steps against
+    // 48.5-49 for the near-uniform initial policies.
+    let iterations = 400;
+    let curves: Vec<(Method, Vec<f32>)> = std::thread::scope(|s| {
+        let handles: Vec<_> = Method::ALL
+            .map(|method| s.spawn(move || (method, curve(&mut Run::new(config(method, iterations, 1)).unwrap()))))
+            .into_iter()
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (method, c) in curves {
+        let (first, last) = (mean(&c[..10]), mean(&c[iterations - 50..]));
+        assert!(
+            first > 45.0,
+            "{method}: the initial policy is near-uniform, far from optimal; got {first}"
+        );
+        assert!(last < 0.75 * first, "{method}: redundant steps {first:.1} -> {last:.1}");
+    }
+}
+
+#[test]
+fn same_seed_same_curves() {
+    for method in [Method::Z, Method::Compound] {
+        let csv = |seed| {
+            let mut run = Run::new(config(method, 4, seed)).unwrap();
+            curve(&mut run);
+            run.curves_csv()
+        };
+        let a = csv(3);
+        assert_eq!(a, csv(3), "{method}");
+        assert_ne!(a, csv(4), "{method}");
+        assert_eq!(a.lines().count(), 1 + 4 * 2);
+    }
+}

@@ -1,0 +1,456 @@
+//! The math pinned on tiny hand-made batches: GAE and returns, eqs. (3)-(4) for both
+//! variants, Z labels and weights of eqs. (6)-(9), the Z_c bound, TF1 RMSProp, the network
+//! init, and the fast path against the plain per-sample reference.
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::tensor::{Device, Tensor};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::common::grid;
+use sef::agent::Agent;
+use sef::env::Oracle;
+use sef::losses::Layout;
+use sef::nets::{FirstLayer, MlpConfig, OneHotRows};
+use sef::optim::Tf1RmsProp;
+use sef::rollout::{ActionStats, Episode, Sample, returns_and_advantages};
+use sef::sharing::{ShareDecisions, Variant, build_batches, keeps_gradient, mixture};
+use sef::zlearn::{NON_SHARE, SHARE, ZAdvantage, ZSample, ZShare, z_samples};
+use sef::{Backend, Method, Run, TrainConfig};
+
+fn close(a: f32, b: f32, tol: f32) -> bool {
+    (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
+}
+
+#[test]
+fn returns_and_gae_by_hand() {
+    let (g, l) = (0.99f32, 0.96f32);
+    let value = [0.5f32, 0.2, 0.1];
+    // Terminated: s0 -> s1 -> goal(2); rewards -0.01, +1; v_end = 0.
+    let ep = Episode {
+        states: vec![0, 1, 2],
+        actions: vec![0, 0],
+        rewards: vec![-0.01, 1.0],
+        terminated: true,
+    };
+    let (ret, adv) = returns_and_advantages(&ep, &value, g, l);
+    assert!(close(ret[1], 1.0, 1e-6) && close(ret[0], -0.01 + g * 1.0, 1e-6));
+    let d1 = 1.0 + g * 0.0 - 0.2;
+    let d0 = -0.01 + g * 0.2 - 0.5;
+    assert!(
+        close(adv[1], d1, 1e-6) && close(adv[0], d0 + g * l * d1, 1e-6),
+        "{adv:?}"
+    );
+    // Truncated: bootstrapped with V(s_n).
+    let ep = Episode {
+        states: vec![0, 1, 2],
+        actions: vec![0, 0],
+        rewards: vec![-0.01, -0.01],
+        terminated: false,
+    };
+    let (ret, adv) = returns_and_advantages(&ep, &value, g, l);
+    assert!(close(ret[1], -0.01 + g * 0.1, 1e-6) && close(ret[0], -0.01 + g * ret[1], 1e-6));
+    let d1 = -0.01 + g * 0.1 - 0.2;
+    assert!(close(adv[1], d1, 1e-6) && close(adv[0], -0.01 + g * 0.2 - 0.5 + g * l * d1, 1e-6));
+}
+
+#[test]
+fn clip_keeps_exactly_the_samples_with_a_gradient() {
+    // In the trust region: always kept.
+    assert!(keeps_gradient(1.0, 1.0, 0.2) && keeps_gradient(0.8, -1.0, 0.2) && keeps_gradient(1.2, 1.0, 0.2));
+    // r > 1+ε: kept only for A < 0 (then r·A is the minimum).
+    assert!(!keeps_gradient(1.5, 1.0, 0.2) && keeps_gradient(1.5, -1.0, 0.2));
+    // r < 1-ε: kept only for A > 0.
+    assert!(keeps_gradient(0.5, 1.0, 0.2) && !keeps_gradient(0.5, -1.0, 0.2));
+    // A = 0 outside the region: no gradient either way.
+    assert!(!keeps_gradient(2.0, 0.0, 0.2));
+}
+
+/// A fixed two-task oracle: everything shared.
+struct ShareAll;
+impl ShareDecisions for ShareAll {
+    fn weight(&self, _: usize, _: usize, _: usize) -> f32 {
+        1.0
+    }
+    fn decide(&self, _: usize, _: usize, _: usize, _: &mut impl rand::Rng) -> bool {
+        true
+    }
+}
+
+#[test]
+fn mixture_and_batches_of_eqs_3_4_for_both_variants() {
+    // One cell, two tasks. π_0(a|s) = 0.5 for a = 0, π_1(a|s) = 0.1.
+    let mut p0 = [0.5 / 7.0 * 1.0; 8];
+    p0[0] = 0.5;
+    let mut p1 = [0.9 / 7.0; 8];
+    p1[0] = 0.1;
+    let pi = vec![vec![p0], vec![p1]];
+    // Task 0 took action 0 twice (A = +1, A = -1); task 1 took action 3 once (A = +0.5).
+    let samples = vec![
+        vec![
+            Sample {
+                cell: 0,
+                action: 0,
+                ret: 1.0,
+                adv: 1.0,
+            },
+            Sample {
+                cell: 0,
+                action: 0,
+                ret: 0.0,
+                adv: -1.0,
+            },
+        ],
+        vec![Sample {
+            cell: 0,
+            action: 3,
+            ret: 0.5,
+            adv: 0.5,
+        }],
+    ];
+    let stats = ActionStats::new(1, &samples);
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+
+    // c09: W_0(0|s) counts only tasks that took action 0 at s -> task 0 alone: W = π_0, r = 1.
+    assert!(close(mixture(&pi, &ShareAll, &stats, Variant::C09, 0, 0, 0), 0.5, 1e-6));
+    // HEAD: W_0(0|s) = mean(0.5, 0.1) = 0.3, r = 0.5/0.3 = 1.67 (clipped for A > 0).
+    assert!(close(
+        mixture(&pi, &ShareAll, &stats, Variant::Head, 0, 0, 0),
+        0.3,
+        1e-6
+    ));
+    // W_1(0|s) under c09: task 1 never took action 0, task 0 did -> (0.1 + 0.5) / 2.
+    assert!(close(mixture(&pi, &ShareAll, &stats, Variant::C09, 0, 0, 1), 0.3, 1e-6));
+
+    let c09 = build_batches(&samples, &pi, &ShareAll, &stats, Variant::C09, 0.2, &mut rng);
+    // Task 0's own samples have r = 1: both kept with T = A. Task 1's sample at action 3
+    // offered to task 0: W_0(3|s) = (π_0 + π_1)/2, r = π_0/W_0 = (0.5/7)/((0.5/7 + 0.9/7)/2) = 0.714:
+    // below 0.8 with A > 0 -> kept, T = r·A.
+    let r = (0.5 / 7.0) / ((0.5 / 7.0 + 0.9 / 7.0) / 2.0);
+    let t0: Vec<f32> = c09.entries[0].iter().map(|e| e.weight).collect();
+    assert_eq!(t0.len(), 3);
+    assert!(
+        close(t0[0], r * 0.5, 1e-5) && close(t0[1], 1.0, 1e-6) && close(t0[2], -1.0, 1e-6),
+        "{t0:?}"
+    );
+    assert_eq!((c09.shared_in[0], c09.own_clipped[0]), (1, 0));
+    // Task 0's samples offered to task 1: r = 0.1/0.3 = 0.33 -> A = +1 kept (T = r), A = -1 dropped.
+    let t1: Vec<f32> = c09.entries[1].iter().map(|e| e.weight).collect();
+    assert!(close(t1[0], 0.1 / 0.3, 1e-5), "{t1:?}");
+    assert_eq!(c09.shared_in[1], 1);
+
+    // HEAD: task 0's own A = +1 sample has r = 1.67 > 1.2: clipped -> falls back to T = A.
+    let head = build_batches(&samples, &pi, &ShareAll, &stats, Variant::Head, 0.2, &mut rng);
+    assert_eq!(head.own_clipped[0], 1);
+    assert!(
+        head.entries[0]
+            .iter()
+            .any(|e| e.action == 0 && close(e.weight, 1.0, 1e-6))
+    );
+    // The A = -1 own sample has r·A < clip(r)·A: kept with T = r·A.
+    assert!(
+        head.entries[0]
+            .iter()
+            .any(|e| e.action == 0 && close(e.weight, -0.5 / 0.3, 1e-5))
+    );
+}
+
+#[test]
+fn oracle_and_z_share_decisions() {
+    // Oracle decisions come from the map (none shared between the two corridor goals).
+    let map = grid("#######\n#0...1#\n#######");
+    let fields = sef::env::distance_fields(&map);
+    let o = Oracle::new(&map, &fields, sef::env::OracleSource::Computed).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    assert!(!o.decide(2, 0, 1, &mut rng) && o.weight(2, 0, 0) == 1.0 && o.weight(2, 0, 1) == 0.0);
+    // Z_c bound: P_share = max(Z(share) - Z_c, 0); P_share(s, i, i) = 1.
+    let z = ZShare::new(3, &[vec![0.5, 0.2], vec![0.9, 0.3], vec![0.31, 0.0]], 0.3);
+    assert!(close(z.p_share(0, 0, 1), 0.2, 1e-6) && z.p_share(1, 0, 1) == 0.0);
+    assert!(close(z.p_share(0, 2, 0), 0.6, 1e-6) && close(z.p_share(0, 1, 2), 0.01, 1e-4));
+    assert_eq!(z.p_share(1, 2, 2), 1.0);
+    // Bernoulli draws follow P_share.
+    let hits = (0..20000).filter(|_| z.decide(0, 0, 1, &mut rng)).count() as f32 / 20000.0;
+    assert!((hits - 0.2).abs() < 0.01, "{hits}");
+}
+
+#[test]
+fn z_labels_and_weights_of_eqs_6_to_9() {
+    // Three cells, two tasks.
+    // cell 0: both took action 1 with the same sign -> share, min weight; action 2 opposite
+    //         signs -> non-share; action 3 only task 0 -> nothing.
+    // cell 1: only task 1 visited -> 8 non-share samples of weight p_z.
+    // cell 2: nobody -> nothing.
+    let s = |cell, action, adv| Sample {
+        cell,
+        action,
+        ret: 0.0,
+        adv,
+    };
+    let samples = vec![
+        vec![s(0, 1, 0.4), s(0, 1, 0.2), s(0, 2, 0.3), s(0, 3, 1.0)],
+        vec![s(0, 1, 0.5), s(0, 2, -0.1), s(1, 0, 2.0)],
+    ];
+    let stats = ActionStats::new(3, &samples);
+    let z = z_samples(&stats, 3, 2, ZAdvantage::Sum, 0.001);
+    assert_eq!(z.len(), 1);
+    let mut expect = vec![
+        ZSample {
+            cell: 0,
+            label: SHARE,
+            weight: 0.5,
+        },
+        ZSample {
+            cell: 0,
+            label: NON_SHARE,
+            weight: 0.1,
+        },
+    ];
+    expect.extend((0..8).map(|_| ZSample {
+        cell: 1,
+        label: NON_SHARE,
+        weight: 0.001,
+    }));
+    assert_eq!(z[0].len(), expect.len());
+    for (got, want) in z[0].iter().zip(&expect) {
+        assert!(
+            got.cell == want.cell && got.label == want.label && close(got.weight, want.weight, 1e-5),
+            "{got:?} vs {want:?}"
+        );
+    }
+    // The paper's mean: cell 0 action 1 -> min(|0.3|, |0.5|) = 0.3.
+    let z = z_samples(&stats, 3, 2, ZAdvantage::Mean, 0.001);
+    assert!(close(z[0][0].weight, 0.3, 1e-5));
+}
+
+#[test]
+fn tf1_rmsprop_step_by_hand() {
+    let device = Device::flex().autodiff();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mlp = MlpConfig {
+        d_input: 2,
+        hidden: vec![],
+        d_output: 1,
+    }
+    .init(&device, &mut rng);
+    let w0: Vec<f32> = mlp.layers[0].weight.val().into_data().try_to_vec().unwrap();
+    let b0: Vec<f32> = mlp.layers[0]
+        .bias
+        .as_ref()
+        .unwrap()
+        .val()
+        .into_data()
+        .try_to_vec()
+        .unwrap();
+    // loss = sum(x·W + b) with x = [1, 2]: dL/dW = x, dL/db = 1.
+    let rows = OneHotRows {
+        active: vec![0, 1],
+        per_row: 2,
+    };
+    let mut optim = burn::optim::ModuleOptimizer::from(Tf1RmsProp::default());
+    let lr = 0.1f64;
+    let mut net = mlp;
+    let mut ms = [1.0f32; 3];
+    let mut expected: Vec<f32> = w0.iter().chain(&b0).copied().collect();
+    for _ in 0..2 {
+        let loss = net.forward(&rows, FirstLayer::Dense).sum();
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optim.step(lr, net, grads);
+        for (i, g) in [1.0f32, 1.0, 1.0].iter().enumerate() {
+            ms[i] = 0.9 * ms[i] + 0.1 * g * g;
+            expected[i] -= lr as f32 * g / (ms[i] + 1e-10).sqrt();
+        }
+    }
+    let w: Vec<f32> = net.layers[0].weight.val().into_data().try_to_vec().unwrap();
+    let b: Vec<f32> = net.layers[0]
+        .bias
+        .as_ref()
+        .unwrap()
+        .val()
+        .into_data()
+        .try_to_vec()
+        .unwrap();
+    for (got, want) in w.iter().chain(&b).zip(&expected) {
+        assert!(close(*got, *want, 1e-6), "{got} vs {want}");
+    }
+}
+
+#[test]
+fn init_is_uniform_in_the_fan_in_bound_and_seeded() {
+    let device = Device::flex();
+    let cfg = MlpConfig {
+        d_input: 324,
+        hidden: vec![256, 256],
+        d_output: 8,
+    };
+    let a = cfg.init(&device, &mut ChaCha8Rng::seed_from_u64(5));
+    let b = cfg.init(&device, &mut ChaCha8Rng::seed_from_u64(5));
+    let c = cfg.init(&device, &mut ChaCha8Rng::seed_from_u64(6));
+    let vals =
+        |m: &sef::nets::Mlp, l: usize| -> Vec<f32> { m.layers[l].weight.val().into_data().try_to_vec().unwrap() };
+    assert_eq!(vals(&a, 0), vals(&b, 0));
+    assert_ne!(vals(&a, 0), vals(&c, 0));
+    for (l, fan_in) in [(0, 324.0f32), (1, 256.0), (2, 256.0)] {
+        let bound = 1.0 / fan_in.sqrt();
+        let w = vals(&a, l);
+        let bias: Vec<f32> = a.layers[l]
+            .bias
+            .as_ref()
+            .unwrap()
+            .val()
+            .into_data()
+            .try_to_vec()
+            .unwrap();
+        assert!(w.iter().chain(&bias).all(|x| x.abs() <= bound), "layer {l}");
+        // Uniform: mean near 0, variance near bound²/3.
+        let var = w.iter().map(|x| x * x).sum::<f32>() / w.len() as f32;
+        assert!((var / (bound * bound / 3.0) - 1.0).abs() < 0.05, "layer {l} var {var}");
+    }
+    assert_eq!(a.num_params(), 324 * 256 + 256 + 256 * 256 + 256 + 256 * 8 + 8);
+}
+
+fn grads_of(net: &sef::nets::Mlp, loss: Tensor<1>) -> Vec<Vec<f32>> {
+    let grads = loss.backward();
+    net.layers
+        .iter()
+        .flat_map(|l| {
+            [
+                l.weight.val().grad(&grads).unwrap(),
+                l.bias.as_ref().unwrap().val().grad(&grads).unwrap().unsqueeze_dim(0),
+            ]
+        })
+        .map(|g: Tensor<2>| g.into_data().try_to_vec::<f32>().unwrap())
+        .collect()
+}
+
+/// The fast path (per-row targets, one-hot lookup, snapshot reused) against the plain
+/// per-sample computation, on the same batch, for every network of every method.
+fn fast_equals_plain(backend: Backend) {
+    for method in Method::ALL {
+        let config = TrainConfig {
+            map: super::common::repo("configs/maps/map2.toml"),
+            method,
+            rollouts: 4,
+            iterations: 3,
+            hidden: vec![64, 64],
+            backend,
+            ..TrainConfig::default()
+        };
+        let mut run = Run::new(config).unwrap();
+        // Warm the networks up so Z and π are not at their init.
+        run.step().unwrap();
+        run.step().unwrap();
+        let agent: &Agent = &run.agent;
+        let mut fast_targets = agent.targets(Layout::PerRow);
+        let mut plain_targets = agent.targets(Layout::PerSample);
+        // The same random batch into both layouts: π and Z get weighted classes, V returns.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let n_cells = run.map.cells.len();
+        let policy = fast_targets
+            .policy
+            .iter_mut()
+            .zip(plain_targets.policy.iter_mut())
+            .map(|p| (p, agent.n_task_rows(), 8));
+        let z = fast_targets
+            .z
+            .iter_mut()
+            .zip(plain_targets.z.iter_mut())
+            .map(|p| (p, n_cells, 2));
+        for ((ft, pt), rows, classes) in policy.chain(z) {
+            for _ in 0..500 {
+                let (row, class, w) = (
+                    rng.random_range(0..rows),
+                    rng.random_range(0..classes),
+                    rng.random_range(-1.0..1.0),
+                );
+                ft.push_class(row, class, w);
+                pt.push_class(row, class, w);
+            }
+        }
+        for (ft, pt) in fast_targets.value.iter_mut().zip(&mut plain_targets.value) {
+            for _ in 0..500 {
+                let (row, r) = (rng.random_range(0..agent.n_task_rows()), rng.random_range(-1.0..1.0));
+                ft.push_return(row, r);
+                pt.push_return(row, r);
+            }
+        }
+        let fast = agent.losses(&agent.snapshot(true).unwrap(), &fast_targets);
+        let plain = agent.losses(&agent.snapshot(false).unwrap(), &plain_targets);
+        let nets: Vec<&sef::nets::Mlp> = agent.all().map(|t| &t.net).collect();
+        for ((net, (name, f)), (_, p)) in nets.iter().zip(fast).zip(plain) {
+            let (f, p) = (f.unwrap(), p.unwrap());
+            let (fv, pv): (f32, f32) = (f.clone().into_scalar(), p.clone().into_scalar());
+            assert!(close(fv, pv, 1e-5), "{method} {name}: loss {fv} vs {pv}");
+            for (gf, gp) in grads_of(net, f).iter().zip(grads_of(net, p)) {
+                let scale = gp.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+                let diff = gf.iter().zip(&gp).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+                assert!(
+                    diff <= 1e-5 * scale.max(1e-3),
+                    "{method} {name}: gradient differs by {diff} (scale {scale})"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn fast_path_equals_plain_on_flex() {
+    fast_equals_plain(Backend::Flex);
+}
+
+#[test]
+fn fast_path_equals_plain_on_ndarray() {
+    fast_equals_plain(Backend::Ndarray);
+}
+
+#[test]
+fn flex_and_ndarray_agree_on_the_first_iteration() {
+    let losses = |backend| {
+        let config = TrainConfig {
+            map: super::common::repo("configs/maps/map1.toml"),
+            method: Method::Z,
+            rollouts: 4,
+            iterations: 1,
+            backend,
+            ..TrainConfig::default()
+        };
+        let mut run = Run::new(config).unwrap();
+        let log = run.step().unwrap();
+        (log.losses.policy, log.losses.value, log.losses.z)
+    };
+    let (a, b) = (losses(Backend::Flex), losses(Backend::Ndarray));
+    for (x, y) in
+        a.0.iter()
+            .chain(&a.1)
+            .chain(&a.2)
+            .zip(b.0.iter().chain(&b.1).chain(&b.2))
+    {
+        assert!(close(*x, *y, 1e-4), "{x} vs {y}");
+    }
+}
+
+#[test]
+fn tensors_round_trip_through_the_lookup() {
+    // The lookup first layer is the same function as the dense product, for 1 and 2 hot slots.
+    let device = Device::flex();
+    let net = MlpConfig {
+        d_input: 10,
+        hidden: vec![4],
+        d_output: 3,
+    }
+    .init(&device, &mut ChaCha8Rng::seed_from_u64(2));
+    for rows in [
+        OneHotRows {
+            active: vec![0, 3, 9, 3],
+            per_row: 1,
+        },
+        OneHotRows {
+            active: vec![0, 8, 3, 9],
+            per_row: 2,
+        },
+    ] {
+        let a: Vec<f32> = net.forward(&rows, FirstLayer::Dense).into_data().try_to_vec().unwrap();
+        let b: Vec<f32> = net.forward(&rows, FirstLayer::Lookup).into_data().try_to_vec().unwrap();
+        assert!(a.iter().zip(&b).all(|(x, y)| close(*x, *y, 1e-6)), "{a:?} vs {b:?}");
+    }
+}
