@@ -14,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
+use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::env::Map;
 use crate::error::{Error, Result, read_text};
@@ -90,6 +91,13 @@ pub fn save(run: &Run, dir: &Path) -> Result<()> {
     replace_dir(&staged, dir)
 }
 
+/// Iterations completed by the checkpoint in `dir`, if it holds a readable one.
+pub fn completed_iterations(dir: &Path) -> Option<usize> {
+    let text = std::fs::read_to_string(dir.join("meta.json")).ok()?;
+    let meta: serde_json::Value = serde_json::from_str(&text).ok()?;
+    meta.get("iteration")?.as_u64().map(|i| i as usize)
+}
+
 /// The checkpoint folder for `path`: a checkpoint folder itself, or a run folder holding one.
 pub fn resolve(path: &Path) -> Result<PathBuf> {
     if path.join("meta.json").is_file() {
@@ -106,6 +114,11 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
 
 /// Loads a run from a checkpoint (or a run folder), checking that everything matches.
 pub fn load(path: &Path) -> Result<Run> {
+    load_with(path, None)
+}
+
+/// [`load`], onto another backend than the one the run was trained on.
+pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
     let dir = resolve(path)?;
     let meta_path = dir.join("meta.json");
     let meta_text = read_text(&meta_path)?;
@@ -146,7 +159,10 @@ pub fn load(path: &Path) -> Result<Run> {
     if let Some(table) = map.start_table.take() {
         map.start_table = Some(meta.config.map.parent().unwrap_or(Path::new(".")).join(table));
     }
-    let config = meta.config;
+    let mut config = meta.config;
+    if let Some(b) = backend {
+        config.backend = b;
+    }
     let mut agent = Agent::new(
         &map,
         config.method == Method::Compound,

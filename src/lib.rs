@@ -9,10 +9,13 @@
 
 pub mod agent;
 pub mod backend;
+pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod evaluate;
+pub mod experiment;
 pub mod io;
 pub mod losses;
 pub mod mapinfo;
@@ -20,6 +23,7 @@ pub mod methods;
 pub mod nets;
 pub mod optim;
 pub mod plot;
+pub mod report;
 pub mod rollout;
 pub mod sharing;
 pub mod train;

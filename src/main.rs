@@ -6,6 +6,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use sef::env::Map;
+use sef::evaluate::EvalStarts;
+use sef::experiment::{ExperimentConfig, Shard};
 use sef::{Backend, Method, Run, TrainConfig};
 
 #[global_allocator]
@@ -18,6 +20,11 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
     about = "Sharing Experience Framework (Vuong et al., IJCAI-19) for multi-task RL"
 )]
 struct Cli {
+    /// Threads for tensor operations within a run (flex's rayon pool). One per run is fastest
+    /// at sef's sizes (measured: map2 z E=24 36 ms/it with 1 thread, 60 ms/it with 2);
+    /// experiments use the cores for parallel runs instead.
+    #[arg(long, global = true, default_value_t = 1)]
+    threads: usize,
     #[command(subcommand)]
     command: Command,
 }
@@ -26,6 +33,69 @@ struct Cli {
 enum Command {
     /// Train one method on one map; writes config.toml, curves.csv and checkpoint/ to --out.
     Train(TrainArgs),
+    /// Run a grid of methods × rollouts × seeds (default: the paper's environment 1), then report.
+    Experiment {
+        /// Experiment config (TOML); without it, the built-in configs/paper/env1-gated.toml.
+        config: Option<PathBuf>,
+        /// Output folder (default: artifacts/experiments/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Runs at a time (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only shard I of N (0-based), e.g. --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT.
+        #[arg(long)]
+        shard: Option<Shard>,
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Aggregate runs into figures, tables and report.md (several folders merge, e.g. shards).
+    Report {
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write (default: the first folder).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Evaluate a checkpoint's policies (a run folder or a checkpoint folder).
+    Eval {
+        #[arg(long)]
+        checkpoint: PathBuf,
+        /// Episodes per task from random starts (default 100); see --every-cell.
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        /// One episode from every free cell instead of random starts.
+        #[arg(long)]
+        every_cell: bool,
+        /// Take the most likely action instead of sampling.
+        #[arg(long)]
+        greedy: bool,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, value_enum)]
+        backend: Option<Backend>,
+    },
+    /// Draw each task policy's most likely action per cell.
+    ShowPolicy {
+        #[arg(long)]
+        checkpoint: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Time the training iteration on fixed cases, fast path beside the plain reference.
+    Bench {
+        /// Measured iterations per case (after warm-up).
+        #[arg(long, default_value_t = 20)]
+        iterations: usize,
+        #[arg(long, default_value_t = 3)]
+        warmup: usize,
+        /// Only cases whose name contains this (e.g. "map2 z E=24").
+        #[arg(long)]
+        only: Option<String>,
+        /// Skip the plain path.
+        #[arg(long)]
+        no_plain: bool,
+    },
     /// Inspect map files.
     Map {
         #[command(subcommand)]
@@ -66,6 +136,9 @@ struct TrainArgs {
     /// Output folder (default: artifacts/runs/<map>-<method>-e<E>-s<seed>).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Continue the run in this folder from its latest checkpoint (other flags are ignored).
+    #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out"])]
+    resume: Option<PathBuf>,
     /// Run the plain per-sample reference computation instead of the fast path.
     #[arg(long)]
     plain: bool,
@@ -75,6 +148,26 @@ struct TrainArgs {
 }
 
 fn train(args: TrainArgs) -> sef::Result<()> {
+    let progress = !args.quiet && std::io::stderr().is_terminal();
+    let start = std::time::Instant::now();
+    let (mut run, out) = match args.resume {
+        Some(dir) => (sef::checkpoint::load(&dir)?, dir),
+        None => fresh_run(args)?,
+    };
+    run.train_with_progress(&out, progress)?;
+    println!(
+        "trained {} on {} for {} iterations ({} env steps) in {:.1} s -> {}",
+        run.config.method,
+        run.map.name,
+        run.iteration,
+        run.env_steps,
+        start.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
     let mut config = match &args.config {
         Some(path) => TrainConfig::load(path)?,
         None => TrainConfig::default(),
@@ -111,25 +204,125 @@ fn train(args: TrainArgs) -> sef::Result<()> {
             config.method, config.rollouts, config.seed
         ))
     });
-    let mut run = Run::new(config)?;
-    let progress = !args.quiet && std::io::stderr().is_terminal();
-    let start = std::time::Instant::now();
-    run.train(&out, progress)?;
-    println!(
-        "trained {} on {} for {} iterations ({} env steps) in {:.1} s -> {}",
-        run.config.method,
-        run.map.name,
-        run.iteration,
-        run.env_steps,
-        start.elapsed().as_secs_f64(),
-        out.display()
-    );
-    Ok(())
+    Ok((Run::new(config)?, out))
 }
 
 fn run(cli: Cli) -> sef::Result<()> {
     match cli.command {
         Command::Train(args) => train(args),
+        Command::Experiment {
+            config,
+            out,
+            jobs,
+            shard,
+            quiet,
+        } => {
+            let cfg = match &config {
+                Some(path) => ExperimentConfig::load(path)?,
+                None => ExperimentConfig::builtin(),
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from("artifacts/experiments").join(&cfg.name));
+            let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let shard = shard.unwrap_or(Shard::ALL);
+            let start = std::time::Instant::now();
+            let ran = sef::experiment::run(&cfg, &out, jobs, shard, !quiet && std::io::stderr().is_terminal())?;
+            println!(
+                "{}: ran {} runs in {:.1} s -> {}",
+                cfg.name,
+                ran.len(),
+                start.elapsed().as_secs_f64(),
+                out.display()
+            );
+            if shard == Shard::ALL {
+                let files = sef::experiment::report(std::slice::from_ref(&out), &out)?;
+                println!("report: {}", out.join(&files[files.len() - 1]).display());
+            } else {
+                println!(
+                    "shard {}/{} done; run `sef report {}` once every shard has finished",
+                    shard.index,
+                    shard.count,
+                    out.display()
+                );
+            }
+            Ok(())
+        }
+        Command::Report { dirs, out } => {
+            let out = out.unwrap_or_else(|| dirs[0].clone());
+            for f in sef::experiment::report(&dirs, &out)? {
+                println!("wrote {}", out.join(f).display());
+            }
+            Ok(())
+        }
+        Command::Eval {
+            checkpoint,
+            episodes,
+            every_cell,
+            greedy,
+            seed,
+            backend,
+        } => {
+            let run = sef::checkpoint::load_with(&checkpoint, backend)?;
+            let starts = if every_cell {
+                EvalStarts::EveryCell
+            } else {
+                EvalStarts::Random(episodes)
+            };
+            let evals = sef::evaluate::evaluate(&run, starts, greedy, seed)?;
+            println!(
+                "{} on {}, iteration {} ({}, {}):",
+                run.config.method,
+                run.map.name,
+                run.iteration,
+                if greedy { "greedy" } else { "stochastic" },
+                if every_cell {
+                    "one episode from every free cell".to_string()
+                } else {
+                    format!("{episodes} random starts, seed {seed}")
+                }
+            );
+            println!("task,episodes,success_rate,redundant_steps,return");
+            for e in evals {
+                println!(
+                    "{},{},{:.4},{:.4},{:.4}",
+                    e.task, e.episodes, e.stats.success_rate, e.stats.redundant_steps, e.stats.mean_return
+                );
+            }
+            Ok(())
+        }
+        Command::Bench {
+            iterations,
+            warmup,
+            only,
+            no_plain,
+        } => {
+            let cases: Vec<_> = sef::bench::default_cases()
+                .into_iter()
+                .filter(|c| {
+                    only.as_ref()
+                        .is_none_or(|o| format!("{} {} E={}", c.map, c.method, c.rollouts).contains(o.as_str()))
+                })
+                .collect();
+            println!(
+                "sef bench: {} cases, {warmup} warm-up + {iterations} measured iterations each (medians)",
+                cases.len()
+            );
+            let table = sef::bench::run(
+                &cases,
+                std::path::Path::new("configs/maps"),
+                warmup,
+                iterations,
+                !no_plain,
+                |c| eprintln!("  {c}"),
+            )?;
+            print!("{table}");
+            Ok(())
+        }
+        Command::ShowPolicy { checkpoint, out } => {
+            let run = sef::checkpoint::load(&checkpoint)?;
+            sef::evaluate::show_policy(&run, &out)?;
+            println!("wrote {}", out.join("policy.png").display());
+            Ok(())
+        }
         Command::Map {
             command: MapCommand::Check { file },
         } => {
@@ -151,7 +344,16 @@ fn run(cli: Cli) -> sef::Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    // The global pool can only be set once, before any tensor work.
+    if let Err(e) = rayon::ThreadPoolBuilder::new()
+        .num_threads(cli.threads.max(1))
+        .build_global()
+    {
+        eprintln!("error: --threads: {e}");
+        return ExitCode::FAILURE;
+    }
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

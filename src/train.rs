@@ -197,11 +197,24 @@ impl Run {
         checkpoint::save(self, &out.join("checkpoint"))
     }
 
-    /// Trains to the configured number of iterations, checkpointing into `out`.
-    pub fn train(&mut self, out: &Path, progress: bool) -> Result<()> {
+    /// Trains to the configured number of iterations, checkpointing into `out` every
+    /// `checkpoint_every` iterations and at the end; `on_iteration` sees every iteration.
+    pub fn train(&mut self, out: &Path, on_iteration: &mut dyn FnMut(&Run, &IterationLog)) -> Result<()> {
         create_dir(out)?;
         write_atomic(&out.join("config.toml"), self.config.to_toml().as_bytes())?;
-        let bar = if progress {
+        while !self.done() {
+            let log = self.step()?;
+            on_iteration(self, &log);
+            if self.iteration.is_multiple_of(self.config.checkpoint_every) && !self.done() {
+                self.save(out)?;
+            }
+        }
+        self.save(out)
+    }
+
+    /// [`Run::train`] with a progress bar (iteration, steps/s, mean redundant steps, ETA).
+    pub fn train_with_progress(&mut self, out: &Path, show: bool) -> Result<()> {
+        let bar = if show {
             ProgressBar::new(self.config.iterations as u64)
         } else {
             ProgressBar::hidden()
@@ -215,18 +228,13 @@ impl Run {
         bar.set_position(self.iteration as u64);
         let start = Instant::now();
         let steps_at_start = self.env_steps;
-        while !self.done() {
-            let log = self.step()?;
-            let mean_redundant =
-                log.tasks.iter().map(|t| t.stats.redundant_steps).sum::<f32>() / log.tasks.len() as f32;
-            let rate = (self.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-            bar.set_message(format!("{:.0} steps/s  redundant {mean_redundant:.2}", rate));
-            bar.set_position(self.iteration as u64);
-            if self.iteration.is_multiple_of(self.config.checkpoint_every) && !self.done() {
-                self.save(out)?;
-            }
-        }
+        let result = self.train(out, &mut |run, log| {
+            let redundant = log.tasks.iter().map(|t| t.stats.redundant_steps).sum::<f32>() / log.tasks.len() as f32;
+            let rate = (run.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            bar.set_message(format!("{rate:.0} steps/s  redundant {redundant:.2}"));
+            bar.set_position(run.iteration as u64);
+        });
         bar.finish_and_clear();
-        self.save(out)
+        result
     }
 }

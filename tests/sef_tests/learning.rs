@@ -65,3 +65,34 @@ fn same_seed_same_curves() {
         assert_eq!(a.lines().count(), 1 + 4 * 2);
     }
 }
+
+/// Every parameter of every network, flattened.
+fn weights(run: &Run) -> Vec<f32> {
+    run.agent
+        .all()
+        .flat_map(|t| t.net.layers.iter())
+        .flat_map(|l| [l.weight.val().flatten::<1>(0, 1), l.bias.as_ref().unwrap().val()])
+        .flat_map(|t| t.into_data().try_to_vec::<f32>().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_checkpoint_resumes_exactly() {
+    for method in [Method::Z, Method::Oracle, Method::Compound] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut straight = Run::new(config(method, 8, 5)).unwrap();
+        curve(&mut straight);
+        let mut first = Run::new(config(method, 8, 5)).unwrap();
+        for _ in 0..3 {
+            first.step().unwrap();
+        }
+        first.save(dir.path()).unwrap();
+        drop(first);
+        let mut resumed = sef::checkpoint::load(dir.path()).unwrap();
+        assert_eq!(resumed.iteration, 3);
+        curve(&mut resumed);
+        assert_eq!(resumed.curves_csv(), straight.curves_csv(), "{method}");
+        assert_eq!(resumed.zmaps_csv(), straight.zmaps_csv(), "{method}");
+        assert_eq!(weights(&resumed), weights(&straight), "{method}");
+    }
+}

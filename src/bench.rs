@@ -1,0 +1,156 @@
+//! `sef bench`: per-iteration timings of fixed cases, fast path beside the plain reference
+//! path in the same process.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use crate::config::TrainConfig;
+use crate::error::Result;
+use crate::methods::{Method, Timing};
+use crate::train::Run;
+
+/// One benchmark case.
+#[derive(Clone, Debug)]
+pub struct Case {
+    pub map: String,
+    pub method: Method,
+    pub rollouts: usize,
+}
+
+/// The fixed set: every paper map × method × rollouts 8 and 24 (no oracle on map 4, which
+/// has no regions: its oracle would be the computed one, not the paper's).
+pub fn default_cases() -> Vec<Case> {
+    let mut out = Vec::new();
+    for map in ["map1", "map2", "map4_nowall"] {
+        for method in Method::ALL {
+            if map == "map4_nowall" && method == Method::Oracle {
+                continue;
+            }
+            for rollouts in [8, 24] {
+                out.push(Case {
+                    map: map.to_string(),
+                    method,
+                    rollouts,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Medians of one path's iterations.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Measured {
+    pub timing: Timing,
+    pub total_ms: f64,
+    pub steps_per_s: f64,
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+/// Runs `warmup` then `iterations` measured iterations of a case on one path.
+pub fn measure(case: &Case, maps: &Path, fast: bool, warmup: usize, iterations: usize) -> Result<Measured> {
+    let config = TrainConfig {
+        map: maps.join(format!("{}.toml", case.map)),
+        method: case.method,
+        rollouts: case.rollouts,
+        iterations: warmup + iterations,
+        fast,
+        ..TrainConfig::default()
+    };
+    let mut run = Run::new(config)?;
+    for _ in 0..warmup {
+        run.step()?;
+    }
+    let (mut parts, mut totals) = (Vec::new(), Vec::new());
+    let steps0 = run.env_steps;
+    let start = Instant::now();
+    for _ in 0..iterations {
+        let t = Instant::now();
+        let log = run.step()?;
+        totals.push(t.elapsed().as_secs_f64() * 1e3);
+        parts.push(log.timing);
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    let med = |f: fn(&Timing) -> f64| median(parts.iter().map(|t| f(t) * 1e3).collect());
+    Ok(Measured {
+        timing: Timing {
+            snapshot: med(|t| t.snapshot),
+            rollouts: med(|t| t.rollouts),
+            loss: med(|t| t.loss),
+            update: med(|t| t.update),
+        },
+        total_ms: median(totals),
+        steps_per_s: (run.env_steps - steps0) as f64 / elapsed,
+    })
+}
+
+/// Floating-point operations of one iteration's network work on the fast path: a forward
+/// and a backward pass (about twice the forward's products) over every row of every network,
+/// the first layer a lookup. Counted as 2 flops per multiply-add.
+pub fn flop_floor(run: &Run) -> f64 {
+    let mut flops = 0.0;
+    for t in run.agent.all() {
+        let rows = if t.name.starts_with("z_") {
+            run.map.cells.len()
+        } else {
+            run.agent.n_task_rows()
+        };
+        let dims: Vec<usize> = t.net.layers.iter().map(|l| l.weight.dims()[1]).collect();
+        let dense: usize = dims.windows(2).map(|w| w[0] * w[1]).sum();
+        flops += 3.0 * 2.0 * rows as f64 * dense as f64;
+    }
+    flops
+}
+
+/// Runs the cases and returns the table (Markdown).
+pub fn run(
+    cases: &[Case],
+    maps: &Path,
+    warmup: usize,
+    iterations: usize,
+    plain: bool,
+    mut progress: impl FnMut(&str),
+) -> Result<String> {
+    let mut s = String::from(
+        "| case | fast ms/it | snapshot | rollouts | loss | update | env steps/s | plain ms/it | plain/fast | GFLOP/it floor |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for case in cases {
+        let name = format!("{} {} E={}", case.map, case.method, case.rollouts);
+        progress(&name);
+        let fast = measure(case, maps, true, warmup, iterations)?;
+        let floor = flop_floor(&Run::new(TrainConfig {
+            map: maps.join(format!("{}.toml", case.map)),
+            method: case.method,
+            rollouts: case.rollouts,
+            ..TrainConfig::default()
+        })?);
+        let (plain_ms, ratio) = if plain {
+            let p = measure(case, maps, false, warmup.min(2), iterations.div_ceil(4).max(3))?;
+            (
+                format!("{:.1}", p.total_ms),
+                format!("{:.1}x", p.total_ms / fast.total_ms),
+            )
+        } else {
+            ("-".into(), "-".into())
+        };
+        let t = fast.timing;
+        writeln!(
+            s,
+            "| {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} | {plain_ms} | {ratio} | {:.2} |",
+            fast.total_ms,
+            t.snapshot,
+            t.rollouts,
+            t.loss,
+            t.update,
+            fast.steps_per_s,
+            floor / 1e9
+        )
+        .expect("writing to a String");
+    }
+    Ok(s)
+}

@@ -1,0 +1,301 @@
+//! Experiments: a grid of methods × rollouts × seeds on one map, each cell a training run in
+//! its own folder, run `jobs` at a time, complete cells skipped, partial ones resumed from
+//! their checkpoint, shardable over a cluster.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint;
+use crate::config::TrainConfig;
+use crate::error::{Error, Result, read_text};
+use crate::io::{create_dir, write_atomic};
+use crate::methods::Method;
+use crate::report::{ReportOptions, find_runs, write_report};
+use crate::train::Run;
+
+/// The built-in default: the paper's environment 1 experiment.
+pub const DEFAULT_CONFIG: &str = include_str!("../configs/paper/env1-gated.toml");
+/// Where the built-in default's relative paths resolve (run sef from the repository root).
+pub const DEFAULT_BASE: &str = "configs/paper";
+
+/// What the report of an experiment shows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReportConfig {
+    /// Redundant steps counted as "solved" for the steps-to-threshold column.
+    pub threshold: f64,
+    /// The task pair of the Z maps (the paper shows (0, 1)).
+    pub pair: (usize, usize),
+}
+
+impl Default for ReportConfig {
+    fn default() -> Self {
+        ReportConfig {
+            threshold: 5.0,
+            pair: (0, 1),
+        }
+    }
+}
+
+/// An experiment file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// The map file, relative to the experiment file.
+    pub map: PathBuf,
+    pub methods: Vec<Method>,
+    /// Episodes per task per iteration, one cell column per value.
+    pub rollouts: Vec<usize>,
+    pub seeds: Vec<u64>,
+    pub iterations: usize,
+    /// Overrides of any training hyper-parameter (the keys of a train config).
+    #[serde(default)]
+    pub train: toml::Table,
+    #[serde(default)]
+    pub report: ReportConfig,
+}
+
+/// One run of the grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cell {
+    pub method: Method,
+    pub rollouts: usize,
+    pub seed: u64,
+}
+
+impl Cell {
+    pub fn name(&self) -> String {
+        format!("{}-e{}-s{}", self.method, self.rollouts, self.seed)
+    }
+}
+
+impl ExperimentConfig {
+    pub fn load(path: &Path) -> Result<Self> {
+        let base = path.parent().unwrap_or(Path::new("."));
+        Self::parse(&read_text(path)?, &path.display().to_string(), base)
+    }
+
+    /// The built-in paper environment 1 experiment.
+    pub fn builtin() -> Self {
+        Self::parse(DEFAULT_CONFIG, "built-in env1-gated", Path::new(DEFAULT_BASE))
+            .expect("the built-in config is valid")
+    }
+
+    /// Parses and validates; the map path is resolved against `base`.
+    pub fn parse(text: &str, origin: &str, base: &Path) -> Result<Self> {
+        let mut cfg: ExperimentConfig = toml::from_str(text).map_err(|e| {
+            Error::invalid(origin, format!("bad experiment config: {}", e.message())).with_toml_span(text, e.span())
+        })?;
+        cfg.map = base.join(&cfg.map);
+        let field = |name: &str, ok: bool, expected: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    format!("{origin}: field `{name}`"),
+                    format!("expected {expected}"),
+                ))
+            }
+        };
+        field("methods", !cfg.methods.is_empty(), "at least one method")?;
+        field("rollouts", !cfg.rollouts.is_empty(), "at least one value")?;
+        field("seeds", !cfg.seeds.is_empty(), "at least one seed")?;
+        // Every cell's train config must be valid; check one per rollouts value now.
+        for &e in &cfg.rollouts {
+            cfg.train_config(
+                &Cell {
+                    method: cfg.methods[0],
+                    rollouts: e,
+                    seed: cfg.seeds[0],
+                },
+                origin,
+            )?
+            .validate()?;
+        }
+        Ok(cfg)
+    }
+
+    /// The grid, in a fixed order: rollouts, then method, then seed.
+    pub fn cells(&self) -> Vec<Cell> {
+        let mut out = Vec::new();
+        for &rollouts in &self.rollouts {
+            for &method in &self.methods {
+                for &seed in &self.seeds {
+                    out.push(Cell { method, rollouts, seed });
+                }
+            }
+        }
+        out
+    }
+
+    /// The training config of one cell: defaults, then `[train]`, then the cell's values.
+    pub fn train_config(&self, cell: &Cell, origin: &str) -> Result<TrainConfig> {
+        let mut table = toml::Table::try_from(TrainConfig::default()).expect("configs serialize");
+        for (k, v) in &self.train {
+            if ["map", "method", "rollouts", "seed", "iterations"].contains(&k.as_str()) {
+                return Err(Error::invalid(
+                    format!("{origin}: [train].{k}"),
+                    "set by the experiment's grid; remove it from [train]",
+                ));
+            }
+            table.insert(k.clone(), v.clone());
+        }
+        let mut cfg: TrainConfig = table
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::invalid(format!("{origin}: [train]"), e.message().to_string()))?;
+        cfg.map = self.map.clone();
+        cfg.method = cell.method;
+        cfg.rollouts = cell.rollouts;
+        cfg.seed = cell.seed;
+        cfg.iterations = self.iterations;
+        Ok(cfg)
+    }
+}
+
+/// Which part of the grid this process runs: shard `index` of `count` (0-based), cells
+/// assigned round-robin by their position in the grid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let bad = || format!("expected I/N with 0 <= I < N (e.g. 0/4), got {s:?}");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            i.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    pub fn select(&self, cells: Vec<Cell>) -> Vec<Cell> {
+        cells
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % self.count == self.index)
+            .map(|(_, c)| c)
+            .collect()
+    }
+}
+
+/// Iterations a cell's folder has completed according to its checkpoint (0 if none).
+pub fn completed(dir: &Path) -> usize {
+    checkpoint::completed_iterations(&dir.join("checkpoint")).unwrap_or(0)
+}
+
+/// Runs every pending cell of the shard with `jobs` worker threads, then (for the whole grid)
+/// the report. Returns the names of the cells that ran.
+pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progress: bool) -> Result<Vec<String>> {
+    create_dir(out)?;
+    write_atomic(
+        &out.join("experiment.toml"),
+        toml::to_string(cfg).expect("configs serialize").as_bytes(),
+    )?;
+    let cells = shard.select(cfg.cells());
+    let pending: Vec<Cell> = cells
+        .into_iter()
+        .filter(|c| completed(&out.join(c.name())) < cfg.iterations)
+        .collect();
+    let total: u64 = pending
+        .iter()
+        .map(|c| (cfg.iterations - completed(&out.join(c.name()))) as u64)
+        .sum();
+    let bar = if progress {
+        ProgressBar::new(total)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} it  {per_sec}  {msg}  ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(cfg.name.clone());
+    let n_pending = pending.len();
+    let queue = Mutex::new(VecDeque::from(pending));
+    let done = Mutex::new(Vec::new());
+    let failures = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1) {
+            s.spawn(|| {
+                loop {
+                    let Some(cell) = queue.lock().expect("queue").pop_front() else {
+                        break;
+                    };
+                    let dir = out.join(cell.name());
+                    match run_cell(cfg, &cell, &dir, &bar) {
+                        Ok(()) => {
+                            let mut d = done.lock().expect("done");
+                            d.push(cell.name());
+                            bar.set_message(format!("{}/{n_pending} runs done", d.len()));
+                        }
+                        Err(e) => failures.lock().expect("failures").push(format!("{}: {e}", cell.name())),
+                    }
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let failures = failures.into_inner().expect("failures");
+    if !failures.is_empty() {
+        return Err(Error::invalid(
+            out.display().to_string(),
+            format!("{} runs failed:\n  {}", failures.len(), failures.join("\n  ")),
+        ));
+    }
+    Ok(done.into_inner().expect("done"))
+}
+
+/// Runs (or resumes) one cell to completion.
+fn run_cell(cfg: &ExperimentConfig, cell: &Cell, dir: &Path, bar: &ProgressBar) -> Result<()> {
+    let mut run = if dir.join("checkpoint").join("meta.json").is_file() {
+        checkpoint::load(dir)?
+    } else {
+        Run::new(cfg.train_config(cell, &cfg.name)?)?
+    };
+    run.train(dir, &mut |_run, _log| bar.inc(1))
+}
+
+/// The report of an experiment folder (and any more folders, e.g. other shards').
+pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Vec<String>> {
+    let runs = find_runs(dirs)?;
+    let exp = dirs.iter().map(|d| d.join("experiment.toml")).find(|p| p.is_file());
+    let (title, config_text, report_cfg) = match &exp {
+        Some(p) => {
+            let text = read_text(p)?;
+            let cfg: ExperimentConfig =
+                toml::from_str(&text).map_err(|e| Error::invalid(p.display().to_string(), e.message().to_string()))?;
+            (cfg.name.clone(), Some(text), cfg.report)
+        }
+        None => (
+            format!("sef runs in {}", dirs[0].display()),
+            None,
+            ReportConfig::default(),
+        ),
+    };
+    let opts = ReportOptions {
+        threshold: report_cfg.threshold,
+        pair: report_cfg.pair,
+        title,
+        config_text,
+    };
+    write_report(&runs, out, &opts)
+}

@@ -1,0 +1,375 @@
+//! The report's figures: learning curves in the paper's layout, Z maps, Z-oracle agreement.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::Groups;
+use super::stats::{bootstrap, mean, moving_average};
+use crate::env::{Map, Oracle};
+use crate::error::{Error, Result, read_text};
+use crate::methods::Method;
+use crate::plot::{Colorbar, GridPanel, PALETTE, heat, register_fonts, save_grids};
+use crate::zlearn::pairs;
+
+fn method_color(m: Method) -> RGBColor {
+    PALETTE[Method::ALL.iter().position(|x| *x == m).unwrap_or(0)]
+}
+
+/// Draws with both backends into `stem.png` and `stem.svg`.
+fn save_both(
+    stem: &Path,
+    size: (u32, u32),
+    draw: impl Fn(DrawingArea<BitMapBackend, Shift>) -> std::result::Result<(), String>,
+    draw_svg: impl Fn(DrawingArea<SVGBackend, Shift>) -> std::result::Result<(), String>,
+) -> Result<()> {
+    register_fonts();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    draw(BitMapBackend::new(&png, size).into_drawing_area())
+        .map_err(|e| Error::invalid(png.display().to_string(), e))?;
+    draw_svg(SVGBackend::new(&svg, size).into_drawing_area()).map_err(|e| Error::invalid(svg.display().to_string(), e))
+}
+
+/// One method's curve in one panel: x (M env steps), mean, band low and high.
+struct Line {
+    method: Method,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+fn lines_for(groups: &Groups, rollouts: usize, col: usize) -> Vec<Line> {
+    let mut out = Vec::new();
+    for (&(e, method), runs) in groups {
+        if e != rollouts || col > runs[0].n_tasks() {
+            continue;
+        }
+        let smoothed: Vec<Vec<f64>> = runs.iter().map(|r| moving_average(&r.series(col))).collect();
+        let n = smoothed[0].len();
+        // Every 5th iteration keeps the bootstrap cheap; curves are smooth at that spacing.
+        let idx: Vec<usize> = (0..n).step_by(5).chain(std::iter::once(n - 1)).collect();
+        let mut line = Line {
+            method,
+            x: Vec::new(),
+            y: Vec::new(),
+            lo: Vec::new(),
+            hi: Vec::new(),
+        };
+        for &i in &idx {
+            let at: Vec<f64> = smoothed.iter().map(|s| s[i]).collect();
+            let est = bootstrap(&at, i as u64);
+            line.x
+                .push(mean(&runs.iter().map(|r| r.env_steps[i]).collect::<Vec<_>>()) / 1e6);
+            line.y.push(est.mean);
+            line.lo.push(est.lo);
+            line.hi.push(est.hi);
+        }
+        out.push(line);
+    }
+    out
+}
+
+fn draw_curves<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    groups: &Groups,
+    title: &str,
+) -> std::result::Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
+    let mut rollouts: Vec<usize> = groups.keys().map(|k| k.0).collect();
+    rollouts.dedup();
+    let n_tasks = groups.values().map(|g| g[0].n_tasks()).max().unwrap_or(1);
+    let methods: Vec<Method> = {
+        let mut m: Vec<Method> = groups.keys().map(|k| k.1).collect();
+        m.sort();
+        m.dedup();
+        m
+    };
+    let y_max = groups
+        .values()
+        .flat_map(|g| g.iter().flat_map(|r| r.average()))
+        .fold(1.0f64, f64::max)
+        * 1.05;
+    let areas = root.split_evenly((rollouts.len(), n_tasks + 1));
+    for (r, &e) in rollouts.iter().enumerate() {
+        for col in 0..=n_tasks {
+            let area = &areas[r * (n_tasks + 1) + col];
+            let lines = lines_for(groups, e, col);
+            let x_max = lines.iter().flat_map(|l| l.x.iter().copied()).fold(0.01f64, f64::max);
+            let caption = if col == 0 {
+                format!("E = {e}: average over tasks")
+            } else {
+                format!("E = {e}: task {}", col - 1)
+            };
+            let mut chart = ChartBuilder::on(area)
+                .caption(caption, ("sans-serif", 15))
+                .margin(8)
+                .x_label_area_size(36)
+                .y_label_area_size(44)
+                .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("million environment steps")
+                .y_desc("redundant steps")
+                .x_labels(5)
+                .y_labels(6)
+                .label_style(("sans-serif", 12))
+                .draw()
+                .map_err(err)?;
+            for l in &lines {
+                let c = method_color(l.method);
+                let band: Vec<(f64, f64)> =
+                    l.x.iter()
+                        .zip(&l.hi)
+                        .map(|(&x, &y)| (x, y))
+                        .chain(l.x.iter().zip(&l.lo).rev().map(|(&x, &y)| (x, y)))
+                        .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(band, c.mix(0.2).filled())))
+                    .map_err(err)?;
+                let series = chart
+                    .draw_series(LineSeries::new(
+                        l.x.iter().zip(&l.y).map(|(&x, &y)| (x, y)),
+                        c.stroke_width(2),
+                    ))
+                    .map_err(err)?;
+                if r == 0 && col == 0 {
+                    series
+                        .label(l.method.name())
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+                }
+            }
+            if r == 0 && col == 0 && !methods.is_empty() {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::LowerLeft)
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 13))
+                    .draw()
+                    .map_err(err)?;
+            }
+        }
+    }
+    root.present().map_err(err)
+}
+
+/// The learning-curve figure: rows = E, columns = average + one per task.
+pub fn learning_curves(groups: &Groups, stem: &Path, title: &str) -> Result<()> {
+    let mut rollouts: Vec<usize> = groups.keys().map(|k| k.0).collect();
+    rollouts.dedup();
+    let n_tasks = groups.values().map(|g| g[0].n_tasks()).max().unwrap_or(1);
+    let size = (330 * (n_tasks as u32 + 1), 270 * rollouts.len() as u32 + 40);
+    save_both(
+        stem,
+        size,
+        |a| draw_curves(a, groups, title),
+        |a| draw_curves(a, groups, title),
+    )
+}
+
+/// The Z share probabilities a run recorded: `z[(i, j)][iteration]` = per free cell.
+pub struct ZMaps {
+    pub z: BTreeMap<(usize, usize), BTreeMap<usize, Vec<f32>>>,
+}
+
+impl ZMaps {
+    pub fn load(path: &Path, map: &Map) -> Result<ZMaps> {
+        let text = read_text(path)?;
+        let mut z: BTreeMap<(usize, usize), BTreeMap<usize, Vec<f32>>> = BTreeMap::new();
+        for (n, line) in text.lines().skip(1).enumerate() {
+            let bad = || Error::invalid(format!("{}: line {}", path.display(), n + 2), "malformed row");
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != 6 {
+                return Err(bad());
+            }
+            let u = |i: usize| f[i].parse::<usize>().map_err(|_| bad());
+            let (it, i, j, x, y) = (u(0)?, u(1)?, u(2)?, u(3)?, u(4)?);
+            let v: f32 = f[5].parse().map_err(|_| bad())?;
+            let cell = map.cell_at(crate::env::Pos::new(x, y)).ok_or_else(bad)?;
+            let row = z
+                .entry((i, j))
+                .or_default()
+                .entry(it)
+                .or_insert_with(|| vec![0.0; map.cells.len()]);
+            row[cell] = v;
+        }
+        Ok(ZMaps { z })
+    }
+
+    /// Heat maps of Z(share|s) for one pair at up to 6 recorded iterations.
+    pub fn draw(&self, map: &Map, pair: (usize, usize), stem: &Path, title: &str) -> Result<()> {
+        let Some(by_it) = self.z.get(&pair) else {
+            return Err(Error::invalid(
+                stem.display().to_string(),
+                format!("no Z maps recorded for pair {pair:?}"),
+            ));
+        };
+        let its: Vec<usize> = by_it.keys().copied().collect();
+        let pick: Vec<usize> = if its.len() <= 6 {
+            its.clone()
+        } else {
+            (0..6).map(|k| its[k * (its.len() - 1) / 5]).collect()
+        };
+        let panels: Vec<GridPanel> = pick
+            .iter()
+            .map(|it| GridPanel {
+                title: format!("iteration {it}"),
+                colors: by_it[it].iter().map(|&v| heat(v, 0.0, 1.0)).collect(),
+                labels: vec![
+                    (map.goals[pair.0], pair.0.to_string()),
+                    (map.goals[pair.1], pair.1.to_string()),
+                ],
+                arrows: None,
+            })
+            .collect();
+        let bar = Colorbar {
+            min: 0.0,
+            max: 1.0,
+            label: "Z(share | s)".into(),
+        };
+        save_grids(stem, map, title, &panels, 3, Some(&bar))
+    }
+}
+
+/// Precision and recall of Z's decisions (Z(share|s) > 0.5) against the oracle.
+pub fn precision_recall(z: &[f32], oracle: &Oracle, pair: (usize, usize)) -> (f64, f64) {
+    let (mut tp, mut fp, mut fneg) = (0.0, 0.0, 0.0);
+    for (c, &v) in z.iter().enumerate() {
+        match (v > 0.5, oracle.share(c, pair.0, pair.1)) {
+            (true, true) => tp += 1.0,
+            (true, false) => fp += 1.0,
+            (false, true) => fneg += 1.0,
+            _ => {}
+        }
+    }
+    let p = if tp + fp > 0.0 { tp / (tp + fp) } else { f64::NAN };
+    let r = if tp + fneg > 0.0 { tp / (tp + fneg) } else { f64::NAN };
+    (p, r)
+}
+
+type Curve = Vec<(f64, f64)>;
+/// Precision and recall curves per (task pair, E).
+type Agreement = BTreeMap<((usize, usize), usize), (Curve, Curve)>;
+
+fn agreement_curves(runs: &[(usize, &ZMaps)], map: &Map, oracle: &Oracle) -> Agreement {
+    let mut out = BTreeMap::new();
+    let mut es: Vec<usize> = runs.iter().map(|r| r.0).collect();
+    es.sort();
+    es.dedup();
+    for pair in pairs(map.n_tasks()) {
+        for &e in &es {
+            let mut by_it: BTreeMap<usize, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+            for (_, z) in runs.iter().filter(|r| r.0 == e) {
+                for (&it, v) in z.z.get(&pair).into_iter().flatten() {
+                    let (p, r) = precision_recall(v, oracle, pair);
+                    let entry = by_it.entry(it).or_default();
+                    entry.0.push(p);
+                    entry.1.push(r);
+                }
+            }
+            let finite_mean = |xs: &[f64]| {
+                let f: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
+                if f.is_empty() { f64::NAN } else { mean(&f) }
+            };
+            let prec = by_it
+                .iter()
+                .map(|(&it, (p, _))| (it as f64, finite_mean(p)))
+                .filter(|x| x.1.is_finite())
+                .collect();
+            let rec = by_it
+                .iter()
+                .map(|(&it, (_, r))| (it as f64, finite_mean(r)))
+                .filter(|x| x.1.is_finite())
+                .collect();
+            out.insert((pair, e), (prec, rec));
+        }
+    }
+    out
+}
+
+fn draw_agreement<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    curves: &Agreement,
+    n_tasks: usize,
+    title: &str,
+) -> std::result::Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 18)).map_err(err)?;
+    let ps = pairs(n_tasks);
+    let cols = ps.len().min(3);
+    let areas = root.split_evenly((ps.len().div_ceil(cols), cols));
+    let x_max = curves
+        .values()
+        .flat_map(|(p, _)| p.iter().map(|x| x.0))
+        .fold(1.0f64, f64::max);
+    for (area, pair) in areas.iter().zip(&ps) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("tasks {} & {}", pair.0, pair.1), ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(34)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0.0..x_max, 0.0..1.05)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("iteration")
+            .y_desc("precision / recall")
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(err)?;
+        for (((_, e), (prec, rec)), color) in curves
+            .iter()
+            .filter(|((p, _), _)| p == pair)
+            .zip(PALETTE.iter().cycle())
+        {
+            let c = *color;
+            let s = chart
+                .draw_series(LineSeries::new(prec.iter().copied(), c.stroke_width(2)))
+                .map_err(err)?;
+            if *pair == ps[0] {
+                s.label(format!("precision, E = {e}"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+            }
+            let dashed = DashedLineSeries::new(rec.iter().copied(), 6, 4, c.stroke_width(2));
+            let s = chart.draw_series(dashed).map_err(err)?;
+            if *pair == ps[0] {
+                s.label(format!("recall, E = {e}"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], c.stroke_width(3)));
+            }
+        }
+        if *pair == ps[0] {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .draw()
+                .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)
+}
+
+/// Z's agreement with the oracle over iterations: one panel per pair.
+pub fn agreement(runs: &[(usize, &ZMaps)], map: &Map, oracle: &Oracle, stem: &Path) -> Result<()> {
+    let curves = agreement_curves(runs, map, oracle);
+    let n = pairs(map.n_tasks()).len();
+    let cols = n.min(3) as u32;
+    let size = ((380 * cols).max(640), 300 * n.div_ceil(3) as u32 + 40);
+    let title = "Z against the oracle: precision (solid), recall (dashed)";
+    save_both(
+        stem,
+        size,
+        |a| draw_agreement(a, &curves, map.n_tasks(), title),
+        |a| draw_agreement(a, &curves, map.n_tasks(), title),
+    )
+}

@@ -1,0 +1,364 @@
+//! Reports over finished runs: learning curves in the paper's layout with bootstrap bands,
+//! the summary table, Z sharing-confidence maps and Z's agreement with the oracle, and
+//! `report.md`. Reports read run folders (curves, configs, checkpoints); they never reach
+//! into training.
+
+pub mod figures;
+pub mod stats;
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::config::TrainConfig;
+use crate::env::{Map, Oracle, OracleSource, distance_fields};
+use crate::error::{Error, Result, read_text};
+use crate::io::{create_dir, write_atomic};
+use crate::methods::Method;
+use stats::{Estimate, bootstrap, iqm, mean, moving_average};
+
+/// The curves of one finished (or partial) run.
+#[derive(Clone, Debug)]
+pub struct RunData {
+    pub dir: PathBuf,
+    pub config: TrainConfig,
+    /// Cumulative env steps at each iteration (index = iteration - 1).
+    pub env_steps: Vec<f64>,
+    /// `redundant[task][iteration - 1]`, our definition.
+    pub redundant: Vec<Vec<f64>>,
+}
+
+impl RunData {
+    pub fn n_tasks(&self) -> usize {
+        self.redundant.len()
+    }
+
+    /// Mean over tasks per iteration (the paper's "Average").
+    pub fn average(&self) -> Vec<f64> {
+        (0..self.env_steps.len())
+            .map(|i| mean(&self.redundant.iter().map(|r| r[i]).collect::<Vec<_>>()))
+            .collect()
+    }
+
+    /// Series `col`: 0 = average, 1 + k = task k.
+    pub fn series(&self, col: usize) -> Vec<f64> {
+        if col == 0 {
+            self.average()
+        } else {
+            self.redundant[col - 1].clone()
+        }
+    }
+}
+
+/// Reads one run folder (`config.toml` and `curves.csv`).
+pub fn load_run(dir: &Path) -> Result<RunData> {
+    let config = TrainConfig::load(&dir.join("config.toml"))?;
+    let path = dir.join("curves.csv");
+    let text = read_text(&path)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| Error::invalid(path.display().to_string(), format!("no column {name}")))
+    };
+    let (c_it, c_steps, c_task, c_red) = (
+        col("iteration")?,
+        col("env_steps")?,
+        col("task")?,
+        col("redundant_steps")?,
+    );
+    let mut env_steps = Vec::new();
+    let mut redundant: Vec<Vec<f64>> = Vec::new();
+    for (n, line) in lines.enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        let bad = || Error::invalid(format!("{}: line {}", path.display(), n + 2), "malformed row");
+        let num = |i: usize| f.get(i).and_then(|s| s.parse::<f64>().ok()).ok_or_else(bad);
+        let (it, task) = (num(c_it)? as usize, num(c_task)? as usize);
+        if redundant.len() <= task {
+            redundant.resize(task + 1, Vec::new());
+        }
+        if env_steps.len() < it {
+            env_steps.push(num(c_steps)?);
+        }
+        redundant[task].push(num(c_red)?);
+    }
+    Ok(RunData {
+        dir: dir.to_path_buf(),
+        config,
+        env_steps,
+        redundant,
+    })
+}
+
+/// Every run folder under the given folders (a folder holding `curves.csv`, at any depth up
+/// to 3, so the folders of several shards merge into one report).
+pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<RunData>> {
+    fn walk(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
+        if dir.join("curves.csv").is_file() && dir.join("config.toml").is_file() {
+            out.push(dir.to_path_buf());
+            return;
+        }
+        if depth == 0 {
+            return;
+        }
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            let mut subs: Vec<PathBuf> = entries
+                .filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| p.is_dir())
+                .collect();
+            subs.sort();
+            for s in subs {
+                walk(&s, depth - 1, out);
+            }
+        }
+    }
+    let mut found = Vec::new();
+    for d in dirs {
+        if !d.is_dir() {
+            return Err(Error::invalid(d.display().to_string(), "not a folder"));
+        }
+        walk(d, 3, &mut found);
+    }
+    found.sort();
+    found.dedup();
+    let runs: Vec<RunData> = found.iter().map(|d| load_run(d)).collect::<Result<_>>()?;
+    if runs.is_empty() {
+        let names: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+        return Err(Error::invalid(
+            names.join(", "),
+            "no runs found (folders with config.toml and curves.csv)",
+        ));
+    }
+    Ok(runs)
+}
+
+/// Runs grouped by (rollouts, method), seeds inside, all cut to their common length.
+pub type Groups = BTreeMap<(usize, Method), Vec<RunData>>;
+
+pub fn group(runs: &[RunData]) -> Groups {
+    let mut groups: Groups = BTreeMap::new();
+    for r in runs {
+        groups
+            .entry((r.config.rollouts, r.config.method))
+            .or_default()
+            .push(r.clone());
+    }
+    for g in groups.values_mut() {
+        let n = g.iter().map(|r| r.env_steps.len()).min().unwrap_or(0);
+        for r in g.iter_mut() {
+            r.env_steps.truncate(n);
+            r.redundant.iter_mut().for_each(|t| t.truncate(n));
+        }
+    }
+    groups
+}
+
+/// One row of the summary table.
+#[derive(Clone, Debug)]
+pub struct SummaryRow {
+    pub method: Method,
+    pub rollouts: usize,
+    pub seeds: usize,
+    pub iterations: usize,
+    /// Mean redundant steps over all iterations (the area under the curve per iteration).
+    pub auc: Estimate,
+    /// Mean over the last 10 iterations.
+    pub final_redundant: Estimate,
+    /// Million env steps until the smoothed average first drops to the threshold.
+    pub steps_to_threshold: Option<Estimate>,
+    pub reached: usize,
+    /// IQM over tasks × seeds of the final per-task redundant steps.
+    pub iqm_final: f64,
+}
+
+/// The summary of every (method, rollouts) group; `threshold` in redundant steps.
+pub fn summarize(groups: &Groups, threshold: f64) -> Vec<SummaryRow> {
+    let mut rows = Vec::new();
+    for (i, (&(rollouts, method), runs)) in groups.iter().enumerate() {
+        let n = runs[0].env_steps.len();
+        let seed = 1000 + i as u64;
+        let tail = |s: &[f64]| mean(&s[n.saturating_sub(10)..]);
+        let auc: Vec<f64> = runs.iter().map(|r| mean(&r.average())).collect();
+        let fin: Vec<f64> = runs.iter().map(|r| tail(&r.average())).collect();
+        let hit: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| {
+                moving_average(&r.average())
+                    .iter()
+                    .position(|&y| y <= threshold)
+                    .map(|i| r.env_steps[i] / 1e6)
+            })
+            .collect();
+        let per_task: Vec<f64> = runs.iter().flat_map(|r| r.redundant.iter().map(|t| tail(t))).collect();
+        rows.push(SummaryRow {
+            method,
+            rollouts,
+            seeds: runs.len(),
+            iterations: n,
+            auc: bootstrap(&auc, seed),
+            final_redundant: bootstrap(&fin, seed + 1),
+            steps_to_threshold: (!hit.is_empty()).then(|| bootstrap(&hit, seed + 2)),
+            reached: hit.len(),
+            iqm_final: iqm(&per_task),
+        });
+    }
+    rows
+}
+
+fn summary_csv(rows: &[SummaryRow]) -> String {
+    let mut s = String::from(
+        "method,rollouts,seeds,iterations,auc,auc_lo,auc_hi,final,final_lo,final_hi,msteps_to_threshold,msteps_lo,msteps_hi,reached,iqm_final\n",
+    );
+    for r in rows {
+        let t = r
+            .steps_to_threshold
+            .map_or(",,".to_string(), |e| format!("{},{},{}", e.mean, e.lo, e.hi));
+        writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{t},{},{}",
+            r.method,
+            r.rollouts,
+            r.seeds,
+            r.iterations,
+            r.auc.mean,
+            r.auc.lo,
+            r.auc.hi,
+            r.final_redundant.mean,
+            r.final_redundant.lo,
+            r.final_redundant.hi,
+            r.reached,
+            r.iqm_final
+        )
+        .unwrap();
+    }
+    s
+}
+
+fn summary_md(rows: &[SummaryRow], threshold: f64) -> String {
+    let mut s = format!(
+        "| method | E | seeds | mean redundant steps over training (AUC) | final redundant steps (last 10 it.) | M env steps to ≤ {threshold} | IQM final (tasks × seeds) |\n|---|---|---|---|---|---|---|\n"
+    );
+    for r in rows {
+        let t = r.steps_to_threshold.map_or("not reached".to_string(), |e| {
+            format!("{e} ({}/{} seeds)", r.reached, r.seeds)
+        });
+        writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {t} | {:.2} |",
+            r.method, r.rollouts, r.seeds, r.auc, r.final_redundant, r.iqm_final
+        )
+        .unwrap();
+    }
+    s
+}
+
+/// What a report needs to know beyond the runs.
+#[derive(Clone, Debug)]
+pub struct ReportOptions {
+    /// Redundant-steps level for "steps to threshold".
+    pub threshold: f64,
+    /// The task pair of the Z maps.
+    pub pair: (usize, usize),
+    /// A title (the experiment's name).
+    pub title: String,
+    /// Text of the experiment config, quoted in report.md.
+    pub config_text: Option<String>,
+}
+
+/// The map of a run: the checkpoint's copy, else the config's path.
+pub fn run_map(run: &RunData) -> Result<Map> {
+    let copy = run.dir.join("checkpoint").join("map.toml");
+    if copy.is_file() {
+        Map::parse(&read_text(&copy)?, &copy.display().to_string())
+    } else {
+        Map::load(&run.config.map)
+    }
+}
+
+/// Writes the whole report into `out`; returns the files written.
+pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Result<Vec<String>> {
+    create_dir(out)?;
+    let groups = group(runs);
+    let rows = summarize(&groups, opts.threshold);
+    let mut files = Vec::new();
+    write_atomic(&out.join("summary.csv"), summary_csv(&rows).as_bytes())?;
+    write_atomic(&out.join("summary.md"), summary_md(&rows, opts.threshold).as_bytes())?;
+    files.extend(["summary.csv".to_string(), "summary.md".to_string()]);
+    figures::learning_curves(&groups, &out.join("curves"), &opts.title)?;
+    files.push("curves.png".into());
+
+    let map = run_map(&runs[0])?;
+    let mut md = format!(
+        "# {}\n\nsef {} · map `{}` (hash {})\n\n",
+        opts.title,
+        env!("CARGO_PKG_VERSION"),
+        map.name,
+        map.hash()
+    );
+    writeln!(md, "## Learning curves\n\nRows: episodes per task per iteration (E); columns: the average over tasks and each task. Mean over seeds of the paper's moving average (±5 iterations), shaded: 95% percentile-bootstrap interval over seeds. Redundant steps = actions taken + remaining distance − start distance (0 when optimal).\n\n![learning curves](curves.png)\n").unwrap();
+    writeln!(
+        md,
+        "## Summary\n\nEach cell: mean over seeds [95% bootstrap CI].\n\n{}",
+        summary_md(&rows, opts.threshold)
+    )
+    .unwrap();
+
+    let z_runs: Vec<&RunData> = runs
+        .iter()
+        .filter(|r| r.config.method == Method::Z && r.dir.join("zmaps.csv").is_file())
+        .collect();
+    if let Some(first) = z_runs.iter().min_by_key(|r| (r.config.rollouts, r.config.seed)) {
+        let (i, j) = opts.pair;
+        if i >= map.n_tasks() || j >= map.n_tasks() || i >= j {
+            return Err(Error::invalid(
+                "report pair",
+                format!("expected two tasks i < j of 0..{}, got ({i}, {j})", map.n_tasks()),
+            ));
+        }
+        let zmaps = figures::ZMaps::load(&first.dir.join("zmaps.csv"), &map)?;
+        let name = format!("zmap_{i}_{j}");
+        zmaps.draw(
+            &map,
+            (i, j),
+            &out.join(&name),
+            &format!("Z(share | s), tasks {i} & {j}: {}", first.dir.display()),
+        )?;
+        files.push(format!("{name}.png"));
+        writeln!(md, "## Sharing confidence (paper Figs. 4-6)\n\nRaw Z_{i}{j}(share | s) on every free cell of one run (E = {}, seed {}) at several iterations (no Z_c, no blur).\n\n![Z map]({name}.png)\n", first.config.rollouts, first.config.seed).unwrap();
+        let fields = distance_fields(&map);
+        let oracle = Oracle::new(&map, &fields, OracleSource::Auto).expect("auto oracle exists");
+        let all: Vec<figures::ZMaps> = z_runs
+            .iter()
+            .map(|r| figures::ZMaps::load(&r.dir.join("zmaps.csv"), &map))
+            .collect::<Result<_>>()?;
+        let labelled: Vec<(usize, &figures::ZMaps)> =
+            z_runs.iter().zip(&all).map(|(r, z)| (r.config.rollouts, z)).collect();
+        figures::agreement(&labelled, &map, &oracle, &out.join("z_agreement"))?;
+        files.push("z_agreement.png".into());
+        let source = if map.regions.is_some() {
+            "the map's regions"
+        } else {
+            "the computed oracle (no regions on this map)"
+        };
+        writeln!(md, "## Z against the oracle\n\nPrecision and recall of Z's share decisions (Z(share | s) > 0.5) against {source}, per task pair, mean over seeds, by E.\n\n![agreement](z_agreement.png)\n").unwrap();
+    }
+    if let Some(cfg) = &opts.config_text {
+        writeln!(md, "## Configuration\n\n```toml\n{}\n```\n", cfg.trim_end()).unwrap();
+    }
+    writeln!(
+        md,
+        "## Runs\n\n{} runs: {}\n",
+        runs.len(),
+        runs.iter()
+            .map(|r| format!("`{}`", r.dir.file_name().unwrap_or_default().to_string_lossy()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+    .unwrap();
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    files.push("report.md".into());
+    Ok(files)
+}

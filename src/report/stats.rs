@@ -1,0 +1,73 @@
+//! Statistics for reports: means, percentile-bootstrap confidence intervals, the
+//! interquartile mean (the rliable convention), the paper's moving average.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub fn mean(xs: &[f64]) -> f64 {
+    xs.iter().sum::<f64>() / xs.len() as f64
+}
+
+/// Mean with a 95% percentile-bootstrap interval.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    pub mean: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl std::fmt::Display for Estimate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.2} [{:.2}, {:.2}]", self.mean, self.lo, self.hi)
+    }
+}
+
+/// Resamples of the bootstrap; 2000 keeps the 2.5/97.5% quantiles stable to about 1%.
+pub const RESAMPLES: usize = 2000;
+
+/// The mean of `xs` and its 95% percentile-bootstrap interval, from a fixed seed so reports
+/// are reproducible.
+pub fn bootstrap(xs: &[f64], seed: u64) -> Estimate {
+    let m = mean(xs);
+    if xs.len() < 2 {
+        return Estimate { mean: m, lo: m, hi: m };
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut means: Vec<f64> = (0..RESAMPLES)
+        .map(|_| (0..xs.len()).map(|_| xs[rng.random_range(0..xs.len())]).sum::<f64>() / xs.len() as f64)
+        .collect();
+    means.sort_by(f64::total_cmp);
+    let q = |p: f64| means[((p * (RESAMPLES - 1) as f64).round() as usize).min(RESAMPLES - 1)];
+    Estimate {
+        mean: m,
+        lo: q(0.025),
+        hi: q(0.975),
+    }
+}
+
+/// The interquartile mean: the mean of the middle 50% (25% trimmed from each end, with
+/// fractional weights at the cut, as scipy's `trim_mean`-style rliable IQM on n·0.25 points).
+pub fn iqm(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len() as f64;
+    let (lo, hi) = (0.25 * n, 0.75 * n);
+    let mut sum = 0.0;
+    for (i, x) in v.iter().enumerate() {
+        // Weight of the unit interval [i, i+1) inside [lo, hi).
+        let w = ((i as f64 + 1.0).min(hi) - (i as f64).max(lo)).max(0.0);
+        sum += w * x;
+    }
+    sum / (hi - lo)
+}
+
+/// The paper's smoothing (CO visualize/draft.py): `mean(y[max(0, i−5) .. min(i+5, n−1)])`.
+pub fn moving_average(y: &[f64]) -> Vec<f64> {
+    let n = y.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(5), (i + 5).min(n.saturating_sub(1)).max(i + 1));
+            mean(&y[a..b])
+        })
+        .collect()
+}
