@@ -18,7 +18,7 @@ use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::env::Map;
 use crate::error::{Error, Result, read_text};
-use crate::io::{create_dir, replace_dir, write_atomic};
+use crate::io::{create_dir, previous, replace_dir, write_atomic};
 use crate::methods::Method;
 use crate::train::{Run, stream};
 
@@ -98,18 +98,23 @@ pub fn completed_iterations(dir: &Path) -> Option<usize> {
     meta.get("iteration")?.as_u64().map(|i| i as usize)
 }
 
-/// The checkpoint folder for `path`: a checkpoint folder itself, or a run folder holding one.
+/// The checkpoint folder for `path`: a checkpoint folder itself, or a run folder holding
+/// one; when a crash fell between the two renames of a save, the previous checkpoint.
 pub fn resolve(path: &Path) -> Result<PathBuf> {
-    if path.join("meta.json").is_file() {
-        Ok(path.to_path_buf())
-    } else if path.join("checkpoint").join("meta.json").is_file() {
-        Ok(path.join("checkpoint"))
-    } else {
-        Err(Error::invalid(
-            path.display().to_string(),
-            "not a checkpoint: no meta.json here or in checkpoint/ below it",
-        ))
-    }
+    let candidates = [
+        path.to_path_buf(),
+        path.join("checkpoint"),
+        previous(&path.join("checkpoint")),
+    ];
+    candidates
+        .into_iter()
+        .find(|c| c.join("meta.json").is_file())
+        .ok_or_else(|| {
+            Error::invalid(
+                path.display().to_string(),
+                "not a checkpoint: no meta.json here or in checkpoint/ below it",
+            )
+        })
 }
 
 /// Loads a run from a checkpoint (or a run folder), checking that everything matches.

@@ -106,8 +106,7 @@ impl TrainConfig {
     }
 
     pub fn parse(text: &str, origin: &str) -> Result<Self> {
-        toml::from_str(text)
-            .map_err(|e| Error::invalid(origin, format!("bad config: {}", e.message())).with_toml_span(text, e.span()))
+        toml::from_str(text).map_err(|e| Error::toml(origin, "bad config", text, &e))
     }
 
     pub fn to_toml(&self) -> String {

@@ -16,6 +16,10 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// SIGINT or SIGTERM arrived; the work stopped after writing checkpoints. The text says
+    /// how to continue.
+    #[error("interrupted: {0}")]
+    Interrupted(String),
     /// A NaN or infinity appeared during training.
     #[error("numerical fault: {0}")]
     Numerical(String),
@@ -44,4 +48,57 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// Reads a whole text file, naming it in the error.
 pub fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+}
+
+impl Error {
+    /// A TOML parse error in `origin`, with its line and column, and for an unknown key the
+    /// nearest valid name.
+    pub fn toml(origin: &str, what: &str, text: &str, e: &toml::de::Error) -> Self {
+        let at = match e.span() {
+            Some(span) => {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+                format!("{origin}: line {line}, column {col}")
+            }
+            None => origin.to_string(),
+        };
+        Error::invalid(at, format!("{what}: {}", suggest(e.message().trim())))
+    }
+}
+
+/// Rewrites serde's "unknown field `x`, expected one of `a`, `b`" with the nearest name.
+fn suggest(message: &str) -> String {
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return message.to_string();
+    };
+    let Some((unknown, expected)) = rest.split_once('`') else {
+        return message.to_string();
+    };
+    let valid: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+    match valid.iter().min_by_key(|v| edit_distance(unknown, v)) {
+        Some(best) if edit_distance(unknown, best) <= unknown.len().max(2) / 2 + 1 => {
+            format!(
+                "unknown key `{unknown}`; did you mean `{best}`? (valid keys: {})",
+                valid.join(", ")
+            )
+        }
+        _ => format!("unknown key `{unknown}` (valid keys: {})", valid.join(", ")),
+    }
+}
+
+/// Levenshtein distance.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + (ca != cb) as usize).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }

@@ -90,9 +90,8 @@ impl ExperimentConfig {
 
     /// Parses and validates; the map path is resolved against `base`.
     pub fn parse(text: &str, origin: &str, base: &Path) -> Result<Self> {
-        let mut cfg: ExperimentConfig = toml::from_str(text).map_err(|e| {
-            Error::invalid(origin, format!("bad experiment config: {}", e.message())).with_toml_span(text, e.span())
-        })?;
+        let mut cfg: ExperimentConfig =
+            toml::from_str(text).map_err(|e| Error::toml(origin, "bad experiment config", text, &e))?;
         cfg.map = base.join(&cfg.map);
         let field = |name: &str, ok: bool, expected: &str| {
             if ok {
@@ -147,9 +146,9 @@ impl ExperimentConfig {
             }
             table.insert(k.clone(), v.clone());
         }
-        let mut cfg: TrainConfig = table
-            .try_into()
-            .map_err(|e: toml::de::Error| Error::invalid(format!("{origin}: [train]"), e.message().to_string()))?;
+        let mut cfg: TrainConfig = table.try_into().map_err(|e: toml::de::Error| {
+            Error::toml(&format!("{origin}: [train]"), "bad training override", "", &e)
+        })?;
         cfg.map = self.map.clone();
         cfg.method = cell.method;
         cfg.rollouts = cell.rollouts;
@@ -198,7 +197,10 @@ impl Shard {
 
 /// Iterations a cell's folder has completed according to its checkpoint (0 if none).
 pub fn completed(dir: &Path) -> usize {
-    checkpoint::completed_iterations(&dir.join("checkpoint")).unwrap_or(0)
+    checkpoint::resolve(dir)
+        .ok()
+        .and_then(|c| checkpoint::completed_iterations(&c))
+        .unwrap_or(0)
 }
 
 /// Runs every pending cell of the shard with `jobs` worker threads, then (for the whole grid)
@@ -255,6 +257,12 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progre
     });
     bar.finish_and_clear();
     let failures = failures.into_inner().expect("failures");
+    if crate::train::stop_requested() {
+        return Err(Error::Interrupted(format!(
+            "unfinished runs in {} keep their checkpoints; run the same `sef experiment` command again to continue",
+            out.display()
+        )));
+    }
     if !failures.is_empty() {
         return Err(Error::invalid(
             out.display().to_string(),
@@ -266,7 +274,7 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progre
 
 /// Runs (or resumes) one cell to completion.
 fn run_cell(cfg: &ExperimentConfig, cell: &Cell, dir: &Path, bar: &ProgressBar) -> Result<()> {
-    let mut run = if dir.join("checkpoint").join("meta.json").is_file() {
+    let mut run = if checkpoint::resolve(dir).is_ok() {
         checkpoint::load(dir)?
     } else {
         Run::new(cfg.train_config(cell, &cfg.name)?)?

@@ -35,16 +35,20 @@ pub fn create_dir(path: &Path) -> Result<()> {
     fs::create_dir_all(path).map_err(|e| Error::io(path, e))
 }
 
-/// Replaces folder `dest` by the complete folder `staged` (same parent): the old one is moved
-/// aside first, so at every instant one complete folder exists under a known name.
+/// The previous checkpoint kept beside `dest` (`checkpoint.prev`).
+pub fn previous(dest: &Path) -> PathBuf {
+    dest.with_extension("prev")
+}
+
+/// Replaces folder `dest` by the complete folder `staged`, keeping the one it replaces as
+/// [`previous`]: at every instant `dest` or its previous holds a complete folder.
 pub fn replace_dir(staged: &Path, dest: &Path) -> Result<()> {
-    let old = temp_sibling(dest).with_extension("old");
+    let prev = previous(dest);
     if dest.exists() {
-        fs::rename(dest, &old).map_err(|e| Error::io(dest, e))?;
+        if prev.exists() {
+            fs::remove_dir_all(&prev).map_err(|e| Error::io(&prev, e))?;
+        }
+        fs::rename(dest, &prev).map_err(|e| Error::io(dest, e))?;
     }
-    fs::rename(staged, dest).map_err(|e| Error::io(dest, e))?;
-    if old.exists() {
-        fs::remove_dir_all(&old).map_err(|e| Error::io(&old, e))?;
-    }
-    Ok(())
+    fs::rename(staged, dest).map_err(|e| Error::io(dest, e))
 }

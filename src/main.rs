@@ -353,8 +353,16 @@ fn main() -> ExitCode {
         eprintln!("error: --threads: {e}");
         return ExitCode::FAILURE;
     }
+    // Ctrl-C / SIGTERM: finish the iteration, write a checkpoint, exit.
+    if let Err(e) = ctrlc::set_handler(|| sef::train::STOP.store(true, std::sync::atomic::Ordering::Relaxed)) {
+        eprintln!("warning: no SIGINT/SIGTERM handler ({e}); an interrupt loses the work since the last checkpoint");
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e @ sef::Error::Interrupted(_)) => {
+            eprintln!("{e}");
+            ExitCode::from(130)
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

@@ -2,6 +2,7 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
@@ -16,6 +17,14 @@ use crate::error::{Error, Result};
 use crate::io::{create_dir, write_atomic};
 use crate::methods::{IterationLog, Method, Streams, World, iterate};
 use crate::zlearn::pairs;
+
+/// Set by the CLI's SIGINT/SIGTERM handler: runs stop cleanly after their next iteration.
+pub static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Whether a stop was requested.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
 
 /// Stream ids of the run's generators, all seeded from the run's seed.
 const INIT_STREAM: u64 = 1;
@@ -205,6 +214,14 @@ impl Run {
         while !self.done() {
             let log = self.step()?;
             on_iteration(self, &log);
+            if stop_requested() {
+                self.save(out)?;
+                let d = out.display();
+                return Err(Error::Interrupted(format!(
+                    "checkpoint written at iteration {} in {d}; continue with `sef train --resume {d}`",
+                    self.iteration
+                )));
+            }
             if self.iteration.is_multiple_of(self.config.checkpoint_every) && !self.done() {
                 self.save(out)?;
             }

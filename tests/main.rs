@@ -5,6 +5,8 @@ mod sef_tests {
     pub mod common;
     pub mod env;
     pub mod experiments;
+    pub mod fuzz;
     pub mod learning;
     pub mod math;
+    pub mod reliability;
 }

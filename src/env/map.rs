@@ -135,9 +135,7 @@ impl Map {
 
     /// Parses and validates map text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Map> {
-        let file: MapFile = toml::from_str(text).map_err(|e| {
-            Error::invalid(origin, format!("not a valid map file: {}", e.message())).with_toml_span(text, e.span())
-        })?;
+        let file: MapFile = toml::from_str(text).map_err(|e| Error::toml(origin, "not a valid map file", text, &e))?;
         let at = |field: &str, row: usize, col: usize| format!("{origin}: {field} row {row}, column {col}");
 
         let rows = grid_lines(&file.grid);
@@ -431,23 +429,5 @@ impl Map {
             h = h.wrapping_mul(0x100000001b3);
         }
         format!("{h:016x}")
-    }
-}
-
-impl Error {
-    /// Adds the line and column of a TOML error span to the message.
-    pub(crate) fn with_toml_span(self, text: &str, span: Option<std::ops::Range<usize>>) -> Self {
-        match (self, span) {
-            (Error::Invalid { what, message }, Some(span)) => {
-                let before = &text[..span.start.min(text.len())];
-                let line = before.matches('\n').count() + 1;
-                let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-                Error::Invalid {
-                    what: format!("{what}: line {line}, column {col}"),
-                    message,
-                }
-            }
-            (e, _) => e,
-        }
     }
 }

@@ -30,3 +30,13 @@ pub fn map_error(text: &str) -> String {
 pub fn cell(map: &Map, x: usize, y: usize) -> usize {
     map.cell_at(sef::env::Pos::new(x, y)).expect("a free cell")
 }
+
+/// Every parameter of every network of a run, flattened.
+pub fn weights(run: &sef::Run) -> Vec<f32> {
+    run.agent
+        .all()
+        .flat_map(|t| t.net.layers.iter())
+        .flat_map(|l| [l.weight.val().flatten::<1>(0, 1), l.bias.as_ref().unwrap().val()])
+        .flat_map(|t| t.into_data().try_to_vec::<f32>().unwrap())
+        .collect()
+}

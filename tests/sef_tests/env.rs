@@ -313,7 +313,10 @@ fn bad_maps_are_rejected_with_clear_messages() {
             with(ok_grid, "[sharing]\na = [[0, 1]]\n"),
             "the regions grid is missing",
         ),
-        (with(ok_grid, "colour = 3\n"), "unknown field `colour`"),
+        (
+            with(ok_grid, "colour = 3\n"),
+            "not a valid map file: unknown key `colour` (valid keys: name, description, grid",
+        ),
         (
             "name = \"m\"\ngrid = \"\"\"\n#####\n".to_string(),
             "bad.toml: line 4, column 1: not a valid map file",
@@ -332,4 +335,18 @@ fn bad_maps_are_rejected_with_clear_messages() {
         missing.contains("nope.toml") && missing.contains("No such file"),
         "{missing}"
     );
+}
+
+#[test]
+fn the_readme_map_example_is_a_valid_map() {
+    let readme = std::fs::read_to_string(repo("README.md")).unwrap();
+    let start = readme
+        .find("```toml\nname = \"corridor\"")
+        .expect("the README has the map example")
+        + "```toml\n".len();
+    let text = &readme[start..start + readme[start..].find("```").unwrap()];
+    let map = sef::env::Map::parse(text, "README.md").unwrap();
+    assert_eq!((map.n_tasks(), map.cells.len()), (2, 11));
+    let r = map.regions.as_ref().unwrap();
+    assert!(r.shares(cell(&map, 3, 2), 0, 1) && !r.shares(map.goals[0], 0, 1));
 }

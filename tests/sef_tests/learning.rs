@@ -1,6 +1,6 @@
 //! Learning and reproducibility of whole runs.
 
-use super::common::repo;
+use super::common::{repo, weights};
 use sef::{Method, Run, TrainConfig};
 
 fn config(method: Method, iterations: usize, seed: u64) -> TrainConfig {
@@ -64,16 +64,6 @@ fn same_seed_same_curves() {
         assert_ne!(a, csv(4), "{method}");
         assert_eq!(a.lines().count(), 1 + 4 * 2);
     }
-}
-
-/// Every parameter of every network, flattened.
-fn weights(run: &Run) -> Vec<f32> {
-    run.agent
-        .all()
-        .flat_map(|t| t.net.layers.iter())
-        .flat_map(|l| [l.weight.val().flatten::<1>(0, 1), l.bias.as_ref().unwrap().val()])
-        .flat_map(|t| t.into_data().try_to_vec::<f32>().unwrap())
-        .collect()
 }
 
 #[test]

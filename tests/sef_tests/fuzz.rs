@@ -1,0 +1,56 @@
+//! Property tests: the map parser and the config loaders never panic, whatever the input.
+
+use proptest::prelude::*;
+
+use super::common::repo;
+use sef::TrainConfig;
+use sef::env::Map;
+use sef::experiment::ExperimentConfig;
+
+fn valid_map() -> String {
+    std::fs::read_to_string(repo("configs/maps/map2.toml")).unwrap()
+}
+
+/// A valid text with random edits: replaced, inserted and deleted characters.
+fn mutated(base: String) -> impl Strategy<Value = String> {
+    let n = base.len();
+    let alphabet = prop::sample::select(vec![
+        '#', '.', '0', '1', '3', '9', 'A', 'z', '\n', ' ', '"', '=', '[', ']', ',', '\u{e9}',
+    ]);
+    prop::collection::vec((0..n, 0u8..3, alphabet), 1..12).prop_map(move |edits| {
+        let mut chars: Vec<char> = base.chars().collect();
+        for (pos, kind, c) in edits {
+            let pos = pos % chars.len().max(1);
+            match kind {
+                0 => chars[pos] = c,
+                1 => chars.insert(pos, c),
+                _ => {
+                    chars.remove(pos);
+                }
+            }
+        }
+        chars.into_iter().collect()
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1500, ..ProptestConfig::default() })]
+
+    #[test]
+    fn map_parser_never_panics_on_edited_maps(text in mutated(valid_map())) {
+        let _ = Map::parse(&text, "fuzz.toml");
+    }
+
+    #[test]
+    fn map_parser_never_panics_on_arbitrary_text(text in "\\PC{0,300}") {
+        let _ = Map::parse(&text, "fuzz.toml");
+    }
+
+    #[test]
+    fn config_loaders_never_panic(text in mutated("map = \"m.toml\"\nmethod = \"z\"\nrollouts = 8\nz_c = 0.3\nhidden = [256, 256]\n".to_string())) {
+        if let Ok(c) = TrainConfig::parse(&text, "fuzz.toml") {
+            let _ = c.validate();
+        }
+        let _ = ExperimentConfig::parse(&text, "fuzz.toml", std::path::Path::new("."));
+    }
+}

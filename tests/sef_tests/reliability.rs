@@ -1,0 +1,382 @@
+//! Reliability: runs killed at any moment resume exactly, Ctrl-C stops cleanly, and every bad
+//! input gets a clear message and a non-zero exit, never a panic.
+
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::common::{repo, weights};
+
+fn sef() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sef"));
+    c.current_dir(repo(""));
+    c
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A small config that trains in a few seconds and checkpoints often.
+fn write_config(dir: &Path) -> std::path::PathBuf {
+    let path = dir.join("small.toml");
+    let map = repo("configs/maps/map1.toml");
+    std::fs::write(
+        &path,
+        format!("map = {:?}\nmethod = \"z\"\nrollouts = 2\niterations = 150\nseed = 4\nhidden = [32]\ncheckpoint_every = 7\n", map),
+    )
+    .unwrap();
+    path
+}
+
+fn train(config: &Path, out: &Path) -> Child {
+    sef()
+        .args([
+            "train",
+            "--quiet",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn resume(out: &Path) -> Child {
+    sef()
+        .args(["train", "--quiet", "--resume", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn sigkill_at_random_moments_then_resume_gives_the_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_config(dir.path());
+    let straight = dir.path().join("straight");
+    assert!(train(&config, &straight).wait().unwrap().success());
+
+    let killed = dir.path().join("killed");
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut child = train(&config, &killed);
+    let mut kills = 0;
+    loop {
+        // Let it run 50-600 ms, then SIGKILL it (unless it finished), and resume.
+        let deadline = Instant::now() + Duration::from_millis(rng.random_range(50..600));
+        while Instant::now() < deadline && child.try_wait().unwrap().is_none() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            assert!(status.success(), "the run failed after {kills} kills: {err}");
+            break;
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        kills += 1;
+        // Before the first checkpoint there is nothing to resume: start again.
+        let resumable = sef::checkpoint::resolve(&killed).is_ok();
+        child = if resumable {
+            resume(&killed)
+        } else {
+            train(&config, &killed)
+        };
+    }
+    assert!(kills >= 3, "only {kills} kills: the run was too quick to test");
+    let a = std::fs::read_to_string(straight.join("curves.csv")).unwrap();
+    let b = std::fs::read_to_string(killed.join("curves.csv")).unwrap();
+    assert_eq!(a, b, "after {kills} kills");
+    let (ra, rb) = (
+        sef::checkpoint::load(&straight).unwrap(),
+        sef::checkpoint::load(&killed).unwrap(),
+    );
+    assert_eq!(weights(&ra), weights(&rb));
+}
+
+#[test]
+fn sigint_writes_a_checkpoint_and_exits_130() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_config(dir.path());
+    let out = dir.path().join("run");
+    let child = train(&config, &out);
+    std::thread::sleep(Duration::from_millis(700));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    let msg = text(&o);
+    assert!(
+        msg.contains("interrupted: checkpoint written at iteration") && msg.contains("--resume"),
+        "{msg}"
+    );
+    let it = sef::checkpoint::load(&out).unwrap().iteration;
+    assert!(it > 0 && it < 150, "{it}");
+}
+
+/// (arguments, expected exit code, text the message must contain). `{dir}` is a scratch
+/// folder with the files written below.
+fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
+    vec![
+        // maps
+        (
+            vec!["map", "check", "{dir}/ragged.toml"],
+            1,
+            "ragged.toml: grid row 2: expected 5 characters like row 0, found 4",
+        ),
+        (
+            vec!["map", "check", "{dir}/nogoal.toml"],
+            1,
+            "nogoal.toml: grid: no goals",
+        ),
+        (vec!["map", "check", "{dir}/unreachable.toml"], 1, "cannot be reached"),
+        (
+            vec!["map", "check", "{dir}/syntax.toml"],
+            1,
+            "syntax.toml: line 3, column 1: not a valid map file: invalid array",
+        ),
+        (
+            vec!["map", "check", "{dir}/missing.toml"],
+            1,
+            "missing.toml: No such file",
+        ),
+        (
+            vec!["map", "check", "{dir}/mapkey.toml"],
+            1,
+            "unknown key `grd`; did you mean `grid`?",
+        ),
+        // training configs
+        (
+            vec!["train", "--config", "{dir}/typo.toml"],
+            1,
+            "typo.toml: line 1, column 1: bad config: unknown key `rollout`; did you mean `rollouts`?",
+        ),
+        (
+            vec!["train", "--config", "{dir}/neglr.toml"],
+            1,
+            "config field `lr_policy`: expected a positive learning rate, got -0.1",
+        ),
+        (
+            vec!["train", "--config", "{dir}/zc.toml"],
+            1,
+            "config field `z_c`: expected a confidence bound in [0, 1), got 1",
+        ),
+        (
+            vec!["train", "--config", "{dir}/type.toml"],
+            1,
+            "type.toml: line 1, column 12: bad config: invalid type",
+        ),
+        (
+            vec!["train", "--rollouts", "0", "--iterations", "1"],
+            1,
+            "config field `rollouts`: expected 1..=256",
+        ),
+        (
+            vec!["train", "--iterations", "0"],
+            1,
+            "config field `iterations`: expected at least 1",
+        ),
+        (
+            vec!["train", "--config", "{dir}/badmethod.toml"],
+            1,
+            "unknown variant `sarsa`",
+        ),
+        (
+            vec!["train", "--config", "{dir}/oracle4.toml"],
+            1,
+            "config field `oracle`: map map4_nowall has no regions",
+        ),
+        (
+            vec!["train", "--config", "{dir}/table.toml"],
+            1,
+            "config field `rollouts`: the start table has 24 starts per iteration, fewer than rollouts = 30",
+        ),
+        (
+            vec!["train", "--map", "{dir}/missing.toml", "--iterations", "1"],
+            1,
+            "missing.toml: No such file",
+        ),
+        (
+            vec![
+                "train",
+                "--iterations",
+                "1",
+                "--rollouts",
+                "1",
+                "--out",
+                "/proc/sef-cannot-write",
+            ],
+            1,
+            "/proc/sef-cannot-write",
+        ),
+        // experiments
+        (
+            vec!["experiment", "{dir}/exp-empty.toml"],
+            1,
+            "field `methods`: expected at least one method",
+        ),
+        (
+            vec!["experiment", "{dir}/exp-seed.toml"],
+            1,
+            "[train].seed: set by the experiment's grid",
+        ),
+        (
+            vec!["experiment", "{dir}/exp-key.toml"],
+            1,
+            "unknown key `iteration`; did you mean `iterations`?",
+        ),
+        // checkpoints
+        (
+            vec!["eval", "--checkpoint", "{dir}"],
+            1,
+            "not a checkpoint: no meta.json",
+        ),
+        (
+            vec!["eval", "--checkpoint", "{dir}/corrupt"],
+            1,
+            "corrupt checkpoint metadata",
+        ),
+        (
+            vec!["eval", "--checkpoint", "{dir}/newer"],
+            1,
+            "checkpoint format 99 is newer than this sef understands",
+        ),
+        (
+            vec!["eval", "--checkpoint", "{dir}/truncated"],
+            1,
+            "cannot load network policy_0",
+        ),
+        (
+            vec!["eval", "--checkpoint", "{dir}/othermap"],
+            1,
+            "the map does not match the checkpoint's",
+        ),
+        // flags
+        (
+            vec!["train", "--method", "sarsa"],
+            2,
+            "invalid value 'sarsa' for '--method",
+        ),
+        (
+            vec!["train", "--rollouts", "many"],
+            2,
+            "invalid value 'many' for '--rollouts",
+        ),
+        (vec!["experiment", "--shard", "3/2"], 2, "expected I/N with 0 <= I < N"),
+        (
+            vec!["train", "--backend", "cuda", "--iterations", "1"],
+            1,
+            "cuda is not compiled into this binary; rebuild with `cargo build --release --features cuda`",
+        ),
+        (vec!["eval"], 2, "--checkpoint <CHECKPOINT>"),
+        (vec!["report", "{dir}/empty"], 1, "no runs found"),
+    ]
+}
+
+#[test]
+fn bad_inputs_get_clear_messages_and_exit_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let map1 = repo("configs/maps/map1.toml");
+    let map4 = repo("configs/maps/map4_nowall.toml");
+    let w = |name: &str, text: String| std::fs::write(d.join(name), text).unwrap();
+    w(
+        "ragged.toml",
+        "name = \"r\"\ngrid = \"\"\"\n#####\n#0.1#\n####\n\"\"\"\n".into(),
+    );
+    w(
+        "nogoal.toml",
+        "name = \"n\"\ngrid = \"\"\"\n#####\n#...#\n#####\n\"\"\"\n".into(),
+    );
+    w(
+        "unreachable.toml",
+        "name = \"u\"\ngrid = \"\"\"\n#####\n#0#1#\n#####\n\"\"\"\n".into(),
+    );
+    w("syntax.toml", "name = \"s\"\ngrid = [\n".into());
+    w(
+        "mapkey.toml",
+        "name = \"k\"\ngrd = \"\"\"\n###\n#0#\n###\n\"\"\"\n".into(),
+    );
+    w("typo.toml", "rollout = 8\n".into());
+    w("neglr.toml", "lr_policy = -0.1\n".into());
+    w("zc.toml", "z_c = 1.0\n".into());
+    w("type.toml", "rollouts = \"eight\"\n".into());
+    w("badmethod.toml", "method = \"sarsa\"\n".into());
+    w(
+        "oracle4.toml",
+        format!("map = {map4:?}\nmethod = \"oracle\"\noracle = \"regions\"\niterations = 1\n"),
+    );
+    w(
+        "table.toml",
+        format!("map = {map1:?}\nstarts = \"table\"\nrollouts = 30\niterations = 1\n"),
+    );
+    let exp = |extra: &str| {
+        format!("name = \"e\"\nmap = {map1:?}\nmethods = [\"z\"]\nrollouts = [2]\nseeds = [1]\niterations = 2\n{extra}")
+    };
+    w("exp-empty.toml", exp("").replace("methods = [\"z\"]", "methods = []"));
+    w("exp-seed.toml", exp("[train]\nseed = 3\n"));
+    w("exp-key.toml", exp("").replace("iterations = 2", "iteration = 2"));
+    std::fs::create_dir_all(d.join("empty")).unwrap();
+    // Checkpoints: a real one, then damaged copies.
+    let good = d.join("good");
+    let cfg = sef::TrainConfig {
+        map: map1.clone(),
+        rollouts: 2,
+        iterations: 2,
+        hidden: vec![8],
+        ..Default::default()
+    };
+    sef::Run::new(cfg).unwrap().train(&good, &mut |_, _| {}).unwrap();
+    let copy = |name: &str| {
+        let to = d.join(name).join("checkpoint");
+        std::fs::create_dir_all(to.join("nets")).unwrap();
+        std::fs::create_dir_all(to.join("optim")).unwrap();
+        for sub in ["", "nets", "optim"] {
+            for e in std::fs::read_dir(good.join("checkpoint").join(sub)).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_file() {
+                    std::fs::copy(&p, to.join(sub).join(p.file_name().unwrap())).unwrap();
+                }
+            }
+        }
+        to
+    };
+    std::fs::write(copy("corrupt").join("meta.json"), "{ \"format_version\": 1, ").unwrap();
+    let newer = copy("newer").join("meta.json");
+    let meta = std::fs::read_to_string(&newer)
+        .unwrap()
+        .replace("\"format_version\": 1", "\"format_version\": 99");
+    std::fs::write(&newer, meta).unwrap();
+    let net = copy("truncated").join("nets/policy_0.bpk");
+    let bytes = std::fs::read(&net).unwrap();
+    std::fs::write(&net, &bytes[..bytes.len() / 3]).unwrap();
+    let other = copy("othermap").join("map.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(repo("configs/maps/map1_v323.toml")).unwrap(),
+    )
+    .unwrap();
+
+    let cases = bad_inputs();
+    assert!(cases.len() >= 25);
+    for (args, code, expected) in cases {
+        let args: Vec<String> = args.iter().map(|a| a.replace("{dir}", d.to_str().unwrap())).collect();
+        let o = sef().args(&args).output().unwrap();
+        let t = text(&o);
+        assert_eq!(o.status.code(), Some(code), "sef {args:?}: {t}");
+        assert!(t.contains(expected), "sef {args:?}: expected {expected:?} in {t:?}");
+        assert!(!t.contains("panicked"), "sef {args:?} panicked: {t}");
+    }
+}
