@@ -7,9 +7,10 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::module::Module;
+use burn::module::{Module, ModuleMapper, Param};
 use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
+use burn::tensor::{DType, Tensor};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -39,6 +40,23 @@ struct Meta {
     actions_rng: ChaCha8Rng,
     shares_rng: ChaCha8Rng,
     config: TrainConfig,
+    /// False for a model export ([`export`]): half-precision networks, no optimizer state,
+    /// so it evaluates but cannot resume training.
+    #[serde(default = "training_checkpoint")]
+    optimizer_state: bool,
+}
+
+fn training_checkpoint() -> bool {
+    true
+}
+
+/// Casts every parameter to half precision (model exports: half the size; loading casts back).
+struct ToHalf;
+
+impl ModuleMapper for ToHalf {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        param.map(|t| t.cast(DType::F16))
+    }
 }
 
 fn bytes_of(path: &Path) -> Result<Vec<u8>> {
@@ -47,6 +65,16 @@ fn bytes_of(path: &Path) -> Result<Vec<u8>> {
 
 /// Writes the run's checkpoint to `dir` atomically (staged in a sibling, then renamed).
 pub fn save(run: &Run, dir: &Path) -> Result<()> {
+    write(run, dir, true)
+}
+
+/// Writes a model for shipping: the networks in half precision, the map, config and curves,
+/// no optimizer state (a few MB; evaluates, draws, but does not resume).
+pub fn export(run: &Run, dir: &Path) -> Result<()> {
+    write(run, dir, false)
+}
+
+fn write(run: &Run, dir: &Path, optimizer_state: bool) -> Result<()> {
     let staged = dir.with_file_name(format!(
         ".{}.staged",
         dir.file_name().and_then(|n| n.to_str()).unwrap_or("checkpoint")
@@ -55,7 +83,9 @@ pub fn save(run: &Run, dir: &Path) -> Result<()> {
         std::fs::remove_dir_all(&staged).map_err(|e| Error::io(&staged, e))?;
     }
     create_dir(&staged.join("nets"))?;
-    create_dir(&staged.join("optim"))?;
+    if optimizer_state {
+        create_dir(&staged.join("optim"))?;
+    }
     let meta = Meta {
         format_version: FORMAT_VERSION,
         sef_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -68,20 +98,23 @@ pub fn save(run: &Run, dir: &Path) -> Result<()> {
         actions_rng: run.actions.clone(),
         shares_rng: run.shares.clone(),
         config: run.config.clone(),
+        optimizer_state,
     };
     let record_err = |what: &str, e: burn::store::RecordError| {
         Error::invalid(what.to_string(), format!("could not serialise: {e:?}"))
     };
     for t in run.agent.all() {
-        let net = t
-            .net
-            .clone()
-            .into_record()
-            .into_bytes()
-            .map_err(|e| record_err(&t.name, e))?;
-        write_atomic(&staged.join("nets").join(format!("{}.bpk", t.name)), &net)?;
-        let opt = t.optim.into_bytes().map_err(|e| record_err(&t.name, e))?;
-        write_atomic(&staged.join("optim").join(format!("{}.bpk", t.name)), &opt)?;
+        let net = if optimizer_state {
+            t.net.clone()
+        } else {
+            t.net.clone().map(&mut ToHalf)
+        };
+        let bytes = net.into_record().into_bytes().map_err(|e| record_err(&t.name, e))?;
+        write_atomic(&staged.join("nets").join(format!("{}.bpk", t.name)), &bytes)?;
+        if optimizer_state {
+            let opt = t.optim.into_bytes().map_err(|e| record_err(&t.name, e))?;
+            write_atomic(&staged.join("optim").join(format!("{}.bpk", t.name)), &opt)?;
+        }
     }
     write_atomic(&staged.join("map.toml"), run.map.source.as_bytes())?;
     write_atomic(&staged.join("curves.csv"), run.curves_csv().as_bytes())?;
@@ -191,8 +224,13 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
                 format!("cannot load network {}: {e:?}", t.name),
             )
         };
-        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes_of(&net_path)?)).map_err(bad)?;
+        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes_of(&net_path)?))
+            .map_err(bad)?
+            .cast_to_module_dtype();
         t.net = t.net.clone().try_load_record(record).map_err(bad)?;
+        if !meta.optimizer_state {
+            continue;
+        }
         let opt_path = dir.join("optim").join(format!("{}.bpk", t.name));
         let bytes = bytes_of(&opt_path)?;
         t.optim = t.optim.clone().from_bytes(Bytes::from_bytes_vec(bytes)).map_err(|e| {
@@ -203,6 +241,7 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
         })?;
     }
     let mut run = Run::with_agent(config, map, agent)?;
+    run.resumable = meta.optimizer_state;
     run.iteration = meta.iteration;
     run.env_steps = meta.env_steps;
     run.actions = meta.actions_rng;

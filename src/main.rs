@@ -75,6 +75,13 @@ enum Command {
         #[arg(long, value_enum)]
         backend: Option<Backend>,
     },
+    /// Write a run's networks as a small model folder (half precision, no optimizer state).
+    Export {
+        #[arg(long)]
+        checkpoint: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Draw each task policy's most likely action per cell.
     ShowPolicy {
         #[arg(long)]
@@ -207,6 +214,16 @@ fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
     Ok((Run::new(config)?, out))
 }
 
+/// The config.toml of a run folder (or of the run above a checkpoint folder).
+fn checkpoint_config(path: &std::path::Path) -> PathBuf {
+    let direct = path.join("config.toml");
+    if direct.is_file() {
+        direct
+    } else {
+        path.parent().unwrap_or(path).join("config.toml")
+    }
+}
+
 fn run(cli: Cli) -> sef::Result<()> {
     match cli.command {
         Command::Train(args) => train(args),
@@ -315,6 +332,15 @@ fn run(cli: Cli) -> sef::Result<()> {
                 |c| eprintln!("  {c}"),
             )?;
             print!("{table}");
+            Ok(())
+        }
+        Command::Export { checkpoint, out } => {
+            let run = sef::checkpoint::load(&checkpoint)?;
+            sef::io::create_dir(&out)?;
+            sef::checkpoint::export(&run, &out.join("checkpoint"))?;
+            std::fs::copy(checkpoint_config(&checkpoint), out.join("config.toml"))
+                .map_err(|e| sef::Error::io(&out, e))?;
+            println!("wrote {}", out.display());
             Ok(())
         }
         Command::ShowPolicy { checkpoint, out } => {

@@ -56,6 +56,9 @@ pub struct Run {
     pub curves: String,
     /// `zmaps.csv` rows (without header).
     pub zmaps: String,
+    /// False for a run loaded from a model export (no optimizer state): training it further
+    /// would not continue the original run.
+    pub resumable: bool,
 }
 
 /// The seeded generator of one stream.
@@ -128,6 +131,7 @@ impl Run {
             env_steps: 0,
             curves: String::new(),
             zmaps: String::new(),
+            resumable: true,
         })
     }
 
@@ -209,6 +213,12 @@ impl Run {
     /// Trains to the configured number of iterations, checkpointing into `out` every
     /// `checkpoint_every` iterations and at the end; `on_iteration` sees every iteration.
     pub fn train(&mut self, out: &Path, on_iteration: &mut dyn FnMut(&Run, &IterationLog)) -> Result<()> {
+        if !self.resumable {
+            return Err(Error::invalid(
+                out.display().to_string(),
+                "this is a model export without optimizer state: it evaluates but cannot resume training",
+            ));
+        }
         create_dir(out)?;
         write_atomic(&out.join("config.toml"), self.config.to_toml().as_bytes())?;
         while !self.done() {

@@ -293,13 +293,13 @@ impl Map {
             let mut m = vec![false; n * n];
             let mut seen = vec![false; n];
             for g in &gs {
+                if let Some(&t) = g.iter().find(|&&t| t >= n) {
+                    return Err(Error::invalid(
+                        format!("{origin}: sharing.{key}"),
+                        format!("task {t} does not exist (the map has tasks 0..{})", n - 1),
+                    ));
+                }
                 for &t in g {
-                    if t >= n {
-                        return Err(Error::invalid(
-                            format!("{origin}: sharing.{key}"),
-                            format!("task {t} does not exist (the map has tasks 0..{})", n - 1),
-                        ));
-                    }
                     if seen[t] {
                         return Err(Error::invalid(
                             format!("{origin}: sharing.{key}"),

@@ -157,3 +157,27 @@ fn eval_reproduces_for_a_seed_and_across_cpu_backends() {
     );
     assert_eq!(evaluate(&nd, EvalStarts::Random(50), false, 9).unwrap(), a);
 }
+
+#[test]
+fn shipped_models_reach_every_goal_greedily() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(repo("models")).unwrap() {
+        let dir = entry.unwrap().path();
+        if !dir.is_dir() {
+            continue;
+        }
+        let run = sef::checkpoint::load(&dir).unwrap();
+        assert!(!run.resumable, "{}: models ship without optimizer state", dir.display());
+        for e in evaluate(&run, EvalStarts::EveryCell, true, 0).unwrap() {
+            assert!(
+                e.stats.success_rate >= 0.95,
+                "{} task {}: greedy success {}",
+                dir.display(),
+                e.task,
+                e.stats.success_rate
+            );
+        }
+        n += 1;
+    }
+    assert_eq!(n, 3, "one model per paper environment");
+}
