@@ -115,16 +115,8 @@ impl TrainConfig {
 
     /// Checks every value's range, naming the field.
     pub fn validate(&self) -> Result<()> {
-        let field = |name: &str, ok: bool, expected: &str| {
-            if ok {
-                Ok(())
-            } else {
-                Err(Error::invalid(
-                    format!("config field `{name}`"),
-                    format!("expected {expected}"),
-                ))
-            }
-        };
+        let field =
+            |name: &str, ok: bool, expected: &str| Error::require(ok, format!("config field `{name}`"), expected);
         let pos_finite = |x: f64| x.is_finite() && x > 0.0;
         field(
             "rollouts",

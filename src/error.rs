@@ -34,6 +34,15 @@ impl Error {
         }
     }
 
+    /// `Ok` when `ok`, else bad input in `what` with "expected {expected}".
+    pub fn require(ok: bool, what: impl Into<String>, expected: impl Into<String>) -> Result<()> {
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::invalid(what, format!("expected {}", expected.into())))
+        }
+    }
+
     /// An I/O error on `path`.
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         Error::Io {

@@ -93,16 +93,8 @@ impl ExperimentConfig {
         let mut cfg: ExperimentConfig =
             toml::from_str(text).map_err(|e| Error::toml(origin, "bad experiment config", text, &e))?;
         cfg.map = base.join(&cfg.map);
-        let field = |name: &str, ok: bool, expected: &str| {
-            if ok {
-                Ok(())
-            } else {
-                Err(Error::invalid(
-                    format!("{origin}: field `{name}`"),
-                    format!("expected {expected}"),
-                ))
-            }
-        };
+        let field =
+            |name: &str, ok: bool, expected: &str| Error::require(ok, format!("{origin}: field `{name}`"), expected);
         field("methods", !cfg.methods.is_empty(), "at least one method")?;
         field("rollouts", !cfg.rollouts.is_empty(), "at least one value")?;
         field("seeds", !cfg.seeds.is_empty(), "at least one seed")?;

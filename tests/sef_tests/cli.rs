@@ -1,23 +1,11 @@
 //! The `sef` binary as a user runs it.
 
-use std::process::{Command, Output};
+use std::process::Output;
 
-use super::common::repo;
+use super::common::{output_text as text, sef_command};
 
 fn sef(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sef"))
-        .args(args)
-        .current_dir(repo(""))
-        .output()
-        .expect("sef runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    sef_command().args(args).output().expect("sef runs")
 }
 
 #[test]

@@ -40,3 +40,19 @@ pub fn weights(run: &sef::Run) -> Vec<f32> {
         .flat_map(|t| t.into_data().try_to_vec::<f32>().unwrap())
         .collect()
 }
+
+/// The `sef` binary, run from the repository root.
+pub fn sef_command() -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_sef"));
+    c.current_dir(repo(""));
+    c
+}
+
+/// stdout and stderr of a finished command, together.
+pub fn output_text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}

@@ -2,27 +2,13 @@
 //! input gets a clear message and a non-zero exit, never a panic.
 
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::common::{repo, weights};
-
-fn sef() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_sef"));
-    c.current_dir(repo(""));
-    c
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use super::common::{output_text as text, repo, sef_command, weights};
 
 /// A small config that trains in a few seconds and checkpoints often.
 fn write_config(dir: &Path) -> std::path::PathBuf {
@@ -37,7 +23,7 @@ fn write_config(dir: &Path) -> std::path::PathBuf {
 }
 
 fn train(config: &Path, out: &Path) -> Child {
-    sef()
+    sef_command()
         .args([
             "train",
             "--quiet",
@@ -53,7 +39,7 @@ fn train(config: &Path, out: &Path) -> Child {
 }
 
 fn resume(out: &Path) -> Child {
-    sef()
+    sef_command()
         .args(["train", "--quiet", "--resume", out.to_str().unwrap()])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -373,7 +359,7 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     assert!(cases.len() >= 25);
     for (args, code, expected) in cases {
         let args: Vec<String> = args.iter().map(|a| a.replace("{dir}", d.to_str().unwrap())).collect();
-        let o = sef().args(&args).output().unwrap();
+        let o = sef_command().args(&args).output().unwrap();
         let t = text(&o);
         assert_eq!(o.status.code(), Some(code), "sef {args:?}: {t}");
         assert!(t.contains(expected), "sef {args:?}: expected {expected:?} in {t:?}");
