@@ -241,17 +241,17 @@ impl Agent {
             .iter()
             .map(|t| probs(t).chunks(2).map(|p| p[SHARE]).collect())
             .collect();
-        let all_finite = pi
-            .iter()
-            .flatten()
-            .flatten()
-            .chain(v.iter().flatten())
-            .chain(z_share.iter().flatten())
-            .all(|x| x.is_finite());
-        if !all_finite {
-            return Err(Error::Numerical(
-                "a network output is NaN or infinite at the iteration's snapshot".into(),
-            ));
+        // Name the first network whose outputs are not finite (in `all` order).
+        let outputs_read = policy_probs.iter().chain(&value_out).chain(&z_share);
+        if let Some((t, _)) = self
+            .all()
+            .zip(outputs_read)
+            .find(|(_, out)| out.iter().any(|x| !x.is_finite()))
+        {
+            return Err(Error::Numerical(format!(
+                "network {} outputs NaN or infinity at the iteration's snapshot",
+                t.name
+            )));
         }
         let outputs = keep_graph.then_some(Outputs { policy, value, z });
         Ok(Snapshot {

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, AgentTargets, UpdateLosses};
 use crate::env::{DistanceField, Map, Oracle, StartSchedule};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::losses::Layout;
 use crate::rollout::{ActionStats, EpisodeStats, Sample, returns_and_advantages, run_episode, sample_action};
 use crate::sharing::{SharedBatches, Variant, build_batches};
@@ -116,7 +116,11 @@ pub fn iterate<R: Rng>(
     let n_cells = world.map.cells.len();
     let t0 = Instant::now();
     // Step 1: the snapshot (π_old, V, Z) on every free cell.
-    let snapshot = agent.snapshot(params.layout == Layout::PerRow)?;
+    let at_iteration = |e| match e {
+        Error::Numerical(m) => Error::Numerical(format!("iteration {iteration}: {m}")),
+        e => e,
+    };
+    let snapshot = agent.snapshot(params.layout == Layout::PerRow).map_err(at_iteration)?;
     let t1 = Instant::now();
 
     // Steps 2-3: E episodes per task from the shared starts, then R_t and A_t.
@@ -212,10 +216,7 @@ pub fn iterate<R: Rng>(
     } else {
         Vec::new()
     };
-    let losses = agent.update(snapshot, &targets).map_err(|e| match e {
-        crate::error::Error::Numerical(m) => crate::error::Error::Numerical(format!("iteration {iteration}: {m}")),
-        e => e,
-    })?;
+    let losses = agent.update(snapshot, &targets).map_err(at_iteration)?;
     let t4 = Instant::now();
     let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
     Ok(IterationLog {

@@ -366,3 +366,29 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
         assert!(!t.contains("panicked"), "sef {args:?} panicked: {t}");
     }
 }
+
+#[test]
+fn a_numerical_fault_names_the_network_and_iteration_and_keeps_the_last_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    // A learning rate of 1e30 blows the policies up within a few steps.
+    let cfg = sef::TrainConfig {
+        map: repo("configs/maps/map1.toml"),
+        method: sef::Method::Independent,
+        rollouts: 2,
+        iterations: 50,
+        hidden: vec![16],
+        lr_policy: 1e30,
+        checkpoint_every: 1,
+        ..Default::default()
+    };
+    let mut run = sef::Run::new(cfg).unwrap();
+    let err = run.train(dir.path(), &mut |_, _| {}).unwrap_err().to_string();
+    assert!(err.starts_with("numerical fault: iteration "), "{err}");
+    assert!(
+        err.contains("network policy_") || err.contains("network value_"),
+        "{err}"
+    );
+    // The last checkpoint is from before the fault and loads.
+    let last = sef::checkpoint::load(dir.path()).unwrap();
+    assert!(last.iteration >= 1 && last.iteration < 50, "{}", last.iteration);
+}
