@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
+use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::Result;
 use crate::methods::{Method, Timing};
@@ -53,12 +54,20 @@ fn median(mut xs: Vec<f64>) -> f64 {
 }
 
 /// Runs `warmup` then `iterations` measured iterations of a case on one path.
-pub fn measure(case: &Case, maps: &Path, fast: bool, warmup: usize, iterations: usize) -> Result<Measured> {
+pub fn measure(
+    case: &Case,
+    maps: &Path,
+    backend: Backend,
+    fast: bool,
+    warmup: usize,
+    iterations: usize,
+) -> Result<Measured> {
     let config = TrainConfig {
         map: maps.join(format!("{}.toml", case.map)),
         method: case.method,
         rollouts: case.rollouts,
         iterations: warmup + iterations,
+        backend,
         fast,
         ..TrainConfig::default()
     };
@@ -111,6 +120,7 @@ pub fn flop_floor(run: &Run) -> f64 {
 pub fn run(
     cases: &[Case],
     maps: &Path,
+    backend: Backend,
     warmup: usize,
     iterations: usize,
     plain: bool,
@@ -122,7 +132,7 @@ pub fn run(
     for case in cases {
         let name = format!("{} {} E={}", case.map, case.method, case.rollouts);
         progress(&name);
-        let fast = measure(case, maps, true, warmup, iterations)?;
+        let fast = measure(case, maps, backend, true, warmup, iterations)?;
         let floor = flop_floor(&Run::new(TrainConfig {
             map: maps.join(format!("{}.toml", case.map)),
             method: case.method,
@@ -130,7 +140,7 @@ pub fn run(
             ..TrainConfig::default()
         })?);
         let (plain_ms, ratio) = if plain {
-            let p = measure(case, maps, false, warmup.min(2), iterations.div_ceil(4).max(3))?;
+            let p = measure(case, maps, backend, false, warmup.min(2), iterations.div_ceil(4).max(3))?;
             (
                 format!("{:.1}", p.total_ms),
                 format!("{:.1}x", p.total_ms / fast.total_ms),

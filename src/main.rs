@@ -102,7 +102,11 @@ enum Command {
         /// Skip the plain path.
         #[arg(long)]
         no_plain: bool,
+        #[arg(long, value_enum, default_value_t = Backend::Flex)]
+        backend: Backend,
     },
+    /// List the backends compiled into this binary and whether each finds a device.
+    Backends,
     /// Inspect map files.
     Map {
         #[command(subcommand)]
@@ -306,11 +310,28 @@ fn run(cli: Cli) -> sef::Result<()> {
             }
             Ok(())
         }
+        Command::Backends => {
+            for b in Backend::compiled() {
+                // A one-element reduction proves the device works.
+                let status = match b.device() {
+                    Ok(d) => match std::panic::catch_unwind(|| {
+                        burn::tensor::Tensor::<1>::ones([1], &d).sum().into_scalar::<f32>()
+                    }) {
+                        Ok(_) => format!("ok ({d:?})"),
+                        Err(_) => "compiled in, but no usable device found".to_string(),
+                    },
+                    Err(e) => e.to_string(),
+                };
+                println!("{b}: {status}");
+            }
+            Ok(())
+        }
         Command::Bench {
             iterations,
             warmup,
             only,
             no_plain,
+            backend,
         } => {
             let cases: Vec<_> = sef::bench::default_cases()
                 .into_iter()
@@ -320,18 +341,16 @@ fn run(cli: Cli) -> sef::Result<()> {
                 })
                 .collect();
             println!(
-                "sef bench: {} cases, {warmup} warm-up + {iterations} measured iterations each (medians)",
+                "sef bench on {backend}: {} cases, {warmup} warm-up + {iterations} measured iterations each (medians)",
                 cases.len()
             );
-            let table = sef::bench::run(
-                &cases,
-                std::path::Path::new("configs/maps"),
-                warmup,
-                iterations,
-                !no_plain,
-                |c| eprintln!("  {c}"),
-            )?;
-            print!("{table}");
+            let maps = std::path::Path::new("configs/maps");
+            print!(
+                "{}",
+                sef::bench::run(&cases, maps, backend, warmup, iterations, !no_plain, |c| eprintln!(
+                    "  {c}"
+                ))?
+            );
             Ok(())
         }
         Command::Export { checkpoint, out } => {

@@ -403,30 +403,57 @@ fn fast_path_equals_plain_on_ndarray() {
     fast_equals_plain(Backend::Ndarray);
 }
 
+/// The first iteration on `backend` from seed 0: every network's loss, and every weight after
+/// the step (a monotone function of the gradient under RMSProp's first step).
+fn first_iteration(backend: Backend) -> (Vec<f32>, Vec<f32>) {
+    let config = TrainConfig {
+        map: super::common::repo("configs/maps/map1.toml"),
+        method: Method::Z,
+        rollouts: 4,
+        iterations: 1,
+        backend,
+        ..TrainConfig::default()
+    };
+    let mut run = Run::new(config).unwrap();
+    let log = run.step().unwrap();
+    let losses = log
+        .losses
+        .policy
+        .iter()
+        .chain(&log.losses.value)
+        .chain(&log.losses.z)
+        .copied()
+        .collect();
+    (losses, super::common::weights(&run))
+}
+
+/// Losses agree to 1e-4 relative; updated weights to 1e-5 absolute (a step is about lr = 0.005
+/// times a unit-scale ratio, so this checks the gradients to about 0.2%).
+fn assert_same_first_iteration(a: Backend, b: Backend) {
+    let ((la, wa), (lb, wb)) = (first_iteration(a), first_iteration(b));
+    for (x, y) in la.iter().zip(&lb) {
+        assert!(close(*x, *y, 1e-4), "{a} vs {b}: loss {x} vs {y}");
+    }
+    let diff = wa.iter().zip(&wb).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
+    assert!(diff < 1e-5, "{a} vs {b}: weights after one step differ by {diff}");
+}
+
 #[test]
 fn flex_and_ndarray_agree_on_the_first_iteration() {
-    let losses = |backend| {
-        let config = TrainConfig {
-            map: super::common::repo("configs/maps/map1.toml"),
-            method: Method::Z,
-            rollouts: 4,
-            iterations: 1,
-            backend,
-            ..TrainConfig::default()
-        };
-        let mut run = Run::new(config).unwrap();
-        let log = run.step().unwrap();
-        (log.losses.policy, log.losses.value, log.losses.z)
+    assert_same_first_iteration(Backend::Flex, Backend::Ndarray);
+}
+
+/// Runs with `--features wgpu` (e.g. on lavapipe) or `--features cuda`; `SEF_GPU_BACKEND=cuda`
+/// picks CUDA when both are compiled in.
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+#[test]
+fn gpu_backend_agrees_with_flex_on_the_first_iteration() {
+    let gpu = match std::env::var("SEF_GPU_BACKEND").as_deref() {
+        Ok("cuda") => Backend::Cuda,
+        _ if cfg!(feature = "wgpu") => Backend::Wgpu,
+        _ => Backend::Cuda,
     };
-    let (a, b) = (losses(Backend::Flex), losses(Backend::Ndarray));
-    for (x, y) in
-        a.0.iter()
-            .chain(&a.1)
-            .chain(&a.2)
-            .zip(b.0.iter().chain(&b.1).chain(&b.2))
-    {
-        assert!(close(*x, *y, 1e-4), "{x} vs {y}");
-    }
+    assert_same_first_iteration(Backend::Flex, gpu);
 }
 
 #[test]
