@@ -33,8 +33,16 @@ fn mutated(base: String) -> impl Strategy<Value = String> {
     })
 }
 
+fn cases() -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10_000)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1500, ..ProptestConfig::default() })]
+    // 10,000 cases each by default (about a second); PROPTEST_CASES=N runs longer.
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
 
     #[test]
     fn map_parser_never_panics_on_edited_maps(text in mutated(valid_map())) {
