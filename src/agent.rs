@@ -1,7 +1,6 @@
 //! The networks of a run with their optimizers, the iteration's snapshot of them, and their
 //! one full-batch update per iteration.
 
-use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor};
@@ -87,7 +86,6 @@ pub struct UpdateLosses {
     pub policy: Vec<f32>,
     pub value: Vec<f32>,
     pub z: Vec<f32>,
-    pub skipped: usize,
 }
 
 /// The losses of one kind of network: on the snapshot's kept outputs when the targets are
@@ -310,11 +308,7 @@ impl Agent {
         let losses = self.losses(&snapshot, targets);
         drop(snapshot);
         let mut report = UpdateLosses::default();
-        let nets = self
-            .policies
-            .iter_mut()
-            .chain(self.values.iter_mut())
-            .chain(self.z.iter_mut());
+        let nets = self.all_mut();
         let (np, nv) = (targets.policy.len(), targets.value.len());
         for (idx, (trained, (name, loss))) in nets.zip(losses).enumerate() {
             let value = match loss {
@@ -326,10 +320,7 @@ impl Agent {
                     trained.step(loss);
                     value
                 }
-                None => {
-                    report.skipped += 1;
-                    f32::NAN
-                }
+                None => f32::NAN,
             };
             match idx {
                 i if i < np => report.policy.push(value),
@@ -350,15 +341,5 @@ impl Agent {
             .iter_mut()
             .chain(self.values.iter_mut())
             .chain(self.z.iter_mut())
-    }
-
-    /// The device the networks live on.
-    pub fn device(&self) -> Device {
-        self.policies[0].net.layers[0].weight.device()
-    }
-
-    /// Number of parameters of all networks.
-    pub fn num_params(&self) -> usize {
-        self.all().map(|t| t.net.num_params()).sum()
     }
 }

@@ -85,8 +85,6 @@ pub struct Map {
     /// Full grid width and height, outer wall included.
     pub width: usize,
     pub height: usize,
-    /// `free[y * width + x]`.
-    free: Vec<bool>,
     /// Free cells in one-hot order (row-major over the interior box).
     pub cells: Vec<Pos>,
     /// Free-cell id of every grid position (None on walls).
@@ -233,7 +231,6 @@ impl Map {
             description: file.description,
             width,
             height,
-            free,
             cells,
             cell_id,
             goals,
@@ -406,10 +403,6 @@ impl Map {
     pub fn onehot(&self, cell: usize) -> usize {
         let p = self.cells[cell];
         (p.y - 1) * (self.width - 2) + (p.x - 1)
-    }
-
-    pub fn is_free(&self, p: Pos) -> bool {
-        p.x < self.width && p.y < self.height && self.free[p.y * self.width + p.x]
     }
 
     /// Free-cell id of a position, None for walls and positions off the grid.
