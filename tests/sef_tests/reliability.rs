@@ -16,7 +16,7 @@ fn write_config(dir: &Path) -> std::path::PathBuf {
     let map = repo("configs/maps/map1.toml");
     std::fs::write(
         &path,
-        format!("map = {:?}\nmethod = \"z\"\nrollouts = 2\niterations = 150\nseed = 4\nhidden = [32]\ncheckpoint_every = 7\n", map),
+        format!("map = {:?}\nmethod = \"z\"\nrollouts = 2\niterations = 400\nseed = 4\nhidden = [32]\ncheckpoint_every = 7\n", map),
     )
     .unwrap();
     path
@@ -59,8 +59,8 @@ fn sigkill_at_random_moments_then_resume_gives_the_uninterrupted_run() {
     let mut child = train(&config, &killed);
     let mut kills = 0;
     loop {
-        // Let it run 50-600 ms, then SIGKILL it (unless it finished), and resume.
-        let deadline = Instant::now() + Duration::from_millis(rng.random_range(50..600));
+        // Let it run 30-300 ms, then SIGKILL it (unless it finished), and resume.
+        let deadline = Instant::now() + Duration::from_millis(rng.random_range(30..300));
         while Instant::now() < deadline && child.try_wait().unwrap().is_none() {
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -109,7 +109,7 @@ fn sigint_writes_a_checkpoint_and_exits_130() {
         "{msg}"
     );
     let it = sef::checkpoint::load(&out).unwrap().iteration;
-    assert!(it > 0 && it < 150, "{it}");
+    assert!(it > 0 && it < 400, "{it}");
 }
 
 /// (arguments, expected exit code, text the message must contain). `{dir}` is a scratch
