@@ -170,26 +170,48 @@ pub fn save_grids(
     let pw = (map.width as u32 * CELL as u32 + 30).max(220).max(longest * 8 + 20);
     let ph = map.height as u32 * CELL as u32 + 40;
     let size = (pw * cols as u32, ph * rows + 40 + if bar.is_some() { 50 } else { 0 });
+    save_figure(
+        stem,
+        size,
+        &Grids {
+            map,
+            title,
+            panels,
+            cols,
+            bar,
+        },
+    )
+}
+
+struct Grids<'a> {
+    map: &'a Map,
+    title: &'a str,
+    panels: &'a [GridPanel],
+    cols: usize,
+    bar: Option<&'a Colorbar>,
+}
+
+impl Figure for Grids<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> std::result::Result<(), String> {
+        draw_all(root, self.map, self.title, self.panels, self.cols, self.bar).map_err(|e| e.to_string())
+    }
+}
+
+/// A picture drawable on any plotters backend, so one routine makes both the PNG and the SVG.
+pub trait Figure {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> std::result::Result<(), String>;
+}
+
+/// Draws `figure` into `stem.png` and `stem.svg`.
+pub fn save_figure(stem: &Path, size: (u32, u32), figure: &impl Figure) -> Result<()> {
+    register_fonts();
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
     let fail = |path: &Path, e: String| Error::invalid(path.display().to_string(), format!("could not draw: {e}"));
-    draw_all(
-        BitMapBackend::new(&png, size).into_drawing_area(),
-        map,
-        title,
-        panels,
-        cols,
-        bar,
-    )
-    .map_err(|e| fail(&png, e.to_string()))?;
-    draw_all(
-        SVGBackend::new(&svg, size).into_drawing_area(),
-        map,
-        title,
-        panels,
-        cols,
-        bar,
-    )
-    .map_err(|e| fail(&svg, e.to_string()))?;
-    Ok(())
+    figure
+        .draw(BitMapBackend::new(&png, size).into_drawing_area())
+        .map_err(|e| fail(&png, e))?;
+    figure
+        .draw(SVGBackend::new(&svg, size).into_drawing_area())
+        .map_err(|e| fail(&svg, e))
 }

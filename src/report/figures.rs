@@ -11,26 +11,11 @@ use super::stats::{bootstrap, mean, moving_average};
 use crate::env::{Map, Oracle};
 use crate::error::{Error, Result, read_text};
 use crate::methods::Method;
-use crate::plot::{Colorbar, GridPanel, PALETTE, heat, register_fonts, save_grids};
+use crate::plot::{Colorbar, Figure, GridPanel, PALETTE, heat, save_figure, save_grids};
 use crate::zlearn::pairs;
 
 fn method_color(m: Method) -> RGBColor {
     PALETTE[Method::ALL.iter().position(|x| *x == m).unwrap_or(0)]
-}
-
-/// Draws with both backends into `stem.png` and `stem.svg`.
-fn save_both(
-    stem: &Path,
-    size: (u32, u32),
-    draw: impl Fn(DrawingArea<BitMapBackend, Shift>) -> std::result::Result<(), String>,
-    draw_svg: impl Fn(DrawingArea<SVGBackend, Shift>) -> std::result::Result<(), String>,
-) -> Result<()> {
-    register_fonts();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    draw(BitMapBackend::new(&png, size).into_drawing_area())
-        .map_err(|e| Error::invalid(png.display().to_string(), e))?;
-    draw_svg(SVGBackend::new(&svg, size).into_drawing_area()).map_err(|e| Error::invalid(svg.display().to_string(), e))
 }
 
 /// One method's curve in one panel: x (M env steps), mean, band low and high.
@@ -166,12 +151,18 @@ pub fn learning_curves(groups: &Groups, stem: &Path, title: &str) -> Result<()> 
     rollouts.dedup();
     let n_tasks = groups.values().map(|g| g[0].n_tasks()).max().unwrap_or(1);
     let size = (330 * (n_tasks as u32 + 1), 270 * rollouts.len() as u32 + 40);
-    save_both(
-        stem,
-        size,
-        |a| draw_curves(a, groups, title),
-        |a| draw_curves(a, groups, title),
-    )
+    save_figure(stem, size, &Curves { groups, title })
+}
+
+struct Curves<'a> {
+    groups: &'a Groups,
+    title: &'a str,
+}
+
+impl Figure for Curves<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> std::result::Result<(), String> {
+        draw_curves(root, self.groups, self.title)
+    }
 }
 
 /// The Z share probabilities a run recorded: `z[(i, j)][iteration]` = per free cell.
@@ -366,10 +357,25 @@ pub fn agreement(runs: &[(usize, &ZMaps)], map: &Map, oracle: &Oracle, stem: &Pa
     let cols = n.min(3) as u32;
     let size = ((380 * cols).max(640), 300 * n.div_ceil(3) as u32 + 40);
     let title = "Z against the oracle: precision (solid), recall (dashed)";
-    save_both(
+    save_figure(
         stem,
         size,
-        |a| draw_agreement(a, &curves, map.n_tasks(), title),
-        |a| draw_agreement(a, &curves, map.n_tasks(), title),
+        &AgreementFigure {
+            curves: &curves,
+            n_tasks: map.n_tasks(),
+            title,
+        },
     )
+}
+
+struct AgreementFigure<'a> {
+    curves: &'a Agreement,
+    n_tasks: usize,
+    title: &'a str,
+}
+
+impl Figure for AgreementFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> std::result::Result<(), String> {
+        draw_agreement(root, self.curves, self.n_tasks, self.title)
+    }
 }
