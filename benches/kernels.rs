@@ -1,7 +1,8 @@
 //! Criterion benchmarks of sef's hot kernels on map 2 (216 free cells, one-hot length 324,
-//! the paper's [256, 256] networks): the snapshot forward, a loss and its backward pass, the
-//! RMSProp step, the rollouts, and one whole training iteration. `sef bench` times whole
-//! iterations per paper case; these isolate the pieces. Run: `cargo bench --bench kernels`.
+//! the paper's [256, 256] networks): the snapshot forward, a loss and its backward pass (host
+//! pass, Burn graph, per sample), the RMSProp step, the rollouts, and one whole training
+//! iteration. `sef bench` times whole iterations per paper case; these isolate the pieces.
+//! Run: `cargo bench --bench kernels`.
 
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -13,6 +14,7 @@ use criterion::{BatchSize, Criterion, criterion_group};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sef::env::{Map, N_ACTIONS};
+use sef::hostmlp;
 use sef::losses::{Layout, Targets, weighted_nll};
 use sef::nets::{FirstLayer, Mlp, MlpConfig, OneHotRows};
 use sef::optim::Tf1RmsProp;
@@ -58,7 +60,13 @@ fn targets(layout: Layout, n_cells: usize, samples: usize) -> Targets {
 }
 
 fn snapshot_forward(c: &mut Criterion) {
-    let (_, rows, net, _) = setup();
+    let (_, rows, mut net, _) = setup();
+    let mut g = c.benchmark_group("training forward, 216 cells");
+    // The fast path's snapshot on CPU backends: the activations are kept for the backward.
+    g.bench_function("host pass", |b| {
+        b.iter(|| black_box(net.with_host_layers(|layers| hostmlp::forward(layers, &rows))))
+    });
+    g.finish();
     // Without autodiff (as `sef eval` runs): in training the forward's graph is kept for the
     // backward pass, which the loss benchmark below includes.
     let net = net.valid();
@@ -73,14 +81,24 @@ fn snapshot_forward(c: &mut Criterion) {
 }
 
 fn loss_and_backward(c: &mut Criterion) {
-    let (map, rows, net, _) = setup();
+    let (map, rows, mut net, device) = setup();
     let n = map.cells.len();
     // About one iteration of one task's policy samples at rollouts 24 early in training.
     let samples = 5000;
     let per_row = targets(Layout::PerRow, n, samples);
     let per_sample = targets(Layout::PerSample, n, samples);
     let mut g = c.benchmark_group("policy loss + backward, 5000 samples");
-    g.bench_function("per row (fast path)", |b| {
+    g.bench_function("per row, host pass (fast path on CPU)", |b| {
+        b.iter(|| {
+            let acts = net.with_host_layers(|layers| hostmlp::forward(layers, &rows));
+            let data = TensorData::new(acts.output().to_vec(), [n, N_ACTIONS]);
+            let out = Tensor::<2>::from_data(data, &device).require_grad();
+            let grads = weighted_nll(out.clone(), &per_row).backward();
+            let d_out: Vec<f32> = out.grad(&grads).unwrap().into_data().try_to_vec().unwrap();
+            black_box(net.with_host_layers(|layers| hostmlp::backward(layers, &rows, &acts, &d_out)))
+        })
+    });
+    g.bench_function("per row, Burn graph (fast path on GPU)", |b| {
         b.iter(|| {
             let loss = weighted_nll(net.forward(&rows, FirstLayer::Lookup), &per_row);
             black_box(GradientsParams::from_grads(loss.backward(), &net))

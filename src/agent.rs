@@ -3,11 +3,13 @@
 
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::activation::softmax;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{DType, Device, Tensor, TensorData};
 use rand::Rng;
 
+use crate::backend::is_host;
 use crate::env::{Map, N_ACTIONS};
 use crate::error::{Error, Result};
+use crate::hostmlp::{self, Activations};
 use crate::losses::{Layout, Targets, squared_error, weighted_nll};
 use crate::nets::{FirstLayer, Mlp, MlpConfig, OneHotRows};
 use crate::optim::OptimizerKind;
@@ -24,13 +26,60 @@ pub struct Trained {
 }
 
 impl Trained {
-    /// One optimizer step on `loss` (forward, backward, GradientsParams, step).
-    fn step(&mut self, loss: Tensor<1>) {
-        let grads = GradientsParams::from_grads(loss.backward(), &self.net);
+    /// The gradient of `loss` with respect to every parameter: Burn's backward pass through
+    /// the graph, or, when the loss was built on host-computed outputs (`kept`), Burn's
+    /// backward pass to the outputs and the MLP's written out from there.
+    fn gradients(&mut self, loss: Tensor<1>, kept: Option<&Kept>) -> GradientsParams {
+        let grads = loss.backward();
+        let Some(Kept {
+            out,
+            host: Some((rows, acts)),
+        }) = kept
+        else {
+            return GradientsParams::from_grads(grads, &self.net);
+        };
+        let d_out = out.grad(&grads).expect("host outputs are a leaf that requires grad");
+        let device = d_out.device();
+        let d_out = read(d_out);
+        let layer_grads = self
+            .net
+            .with_host_layers(|layers| hostmlp::backward(layers, rows, acts, &d_out));
+        let mut params = GradientsParams::new();
+        for (layer, g) in self.net.layers.iter().zip(layer_grads) {
+            let [fan_in, fan_out] = layer.weight.dims();
+            let bias = layer.bias.as_ref().expect("sef layers have a bias");
+            params.register(
+                layer.weight.id,
+                Tensor::<2>::from_data(TensorData::new(g.weight, [fan_in, fan_out]), &device),
+            );
+            params.register(
+                bias.id,
+                Tensor::<1>::from_data(TensorData::new(g.bias, [fan_out]), &device),
+            );
+        }
+        params
+    }
+
+    /// One optimizer step.
+    fn step(&mut self, grads: GradientsParams) {
         // Moved, not cloned: a clone would share every parameter buffer with `self.net`
         // and make the optimizer copy it instead of updating it in place.
         self.net = self.optim.step(self.lr, self.net.take(), grads);
     }
+}
+
+/// How a snapshot evaluates the networks, and so where the update's gradients come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pass {
+    /// Dense one-hot input, nothing kept: the losses run a fresh forward pass on every
+    /// sample (the plain reference; also evaluation).
+    Plain,
+    /// Every row once, the first layer a lookup, Burn's autodiff graph kept for the per-row
+    /// losses (the fast path on GPU backends).
+    Graph,
+    /// Every row once on host memory with the activations kept; the backward pass written
+    /// out ([`hostmlp`]; the fast path on CPU backends).
+    Host,
 }
 
 /// Network sizes, learning rates and optimizer of an agent.
@@ -60,8 +109,8 @@ pub struct Agent {
 }
 
 /// π_k(·|s), V_k(s) and raw Z_ij(share|s) on every free cell at the iteration's parameters,
-/// and, on the fast path, the network outputs they came from (still in the autodiff graph,
-/// so the loss reuses this forward pass).
+/// and, on the fast path, the network outputs they came from, so the loss reuses this
+/// forward pass.
 pub struct Snapshot {
     pub pi: Vec<Vec<[f32; N_ACTIONS]>>,
     pub v: Vec<Vec<f32>>,
@@ -69,10 +118,47 @@ pub struct Snapshot {
     outputs: Option<Outputs>,
 }
 
+/// One network's outputs on all its rows: in Burn's graph ([`Pass::Graph`]), or a leaf made
+/// from the host pass, with the input rows and activations its backward pass needs.
+struct Kept {
+    out: Tensor<2>,
+    host: Option<(OneHotRows, Activations)>,
+}
+
 struct Outputs {
-    policy: Vec<Tensor<2>>,
-    value: Vec<Tensor<2>>,
-    z: Vec<Tensor<2>>,
+    policy: Vec<Kept>,
+    value: Vec<Kept>,
+    z: Vec<Kept>,
+}
+
+impl Outputs {
+    fn all(&self) -> impl Iterator<Item = &Kept> {
+        self.policy.iter().chain(&self.value).chain(&self.z)
+    }
+}
+
+/// One network's outputs on `rows` by `pass`.
+fn pass_outputs(net: &mut Mlp, rows: &OneHotRows, pass: Pass) -> Kept {
+    match pass {
+        Pass::Plain => Kept {
+            out: net.forward(rows, FirstLayer::Dense),
+            host: None,
+        },
+        Pass::Graph => Kept {
+            out: net.forward(rows, FirstLayer::Lookup),
+            host: None,
+        },
+        Pass::Host => {
+            let device = net.layers[0].weight.device();
+            let acts = net.with_host_layers(|layers| hostmlp::forward(layers, rows));
+            let d_out = acts.output().len() / acts.rows;
+            let out = Tensor::<2>::from_data(TensorData::new(acts.output().to_vec(), [acts.rows, d_out]), &device);
+            Kept {
+                out: out.require_grad(),
+                host: Some((rows.clone(), acts)),
+            }
+        }
+    }
 }
 
 /// The loss targets of every network for one iteration.
@@ -96,13 +182,13 @@ fn group_losses<'a>(
     nets: &'a [Trained],
     targets: &'a [Targets],
     rows: &'a OneHotRows,
-    kept: Option<&'a [Tensor<2>]>,
+    kept: Option<&'a [Kept]>,
     loss: fn(Tensor<2>, &Targets) -> Tensor<1>,
 ) -> impl Iterator<Item = (String, Option<Tensor<1>>)> + 'a {
     nets.iter().zip(targets).enumerate().map(move |(j, (trained, t))| {
         let value = (!t.is_empty()).then(|| {
             let outputs = match (t.layout(), kept) {
-                (Layout::PerRow, Some(kept)) => kept[j].clone(),
+                (Layout::PerRow, Some(kept)) => kept[j].out.clone(),
                 (Layout::PerRow, None) => trained.net.forward(rows, FirstLayer::Lookup),
                 (Layout::PerSample, _) => trained.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
             };
@@ -203,32 +289,34 @@ impl Agent {
         self.task_rows.len()
     }
 
-    /// Evaluates every network on all its rows (spec §6 step 1). `keep_graph` keeps the
-    /// outputs for [`Agent::update`] with the per-row layout.
-    pub fn snapshot(&self, keep_graph: bool) -> Result<Snapshot> {
-        let first = if keep_graph {
-            FirstLayer::Lookup
+    /// The fast path's pass for this agent's device: written out on host memory for f32
+    /// networks on a CPU backend, Burn's graph elsewhere.
+    pub fn fast_pass(&self) -> Pass {
+        let weight = &self.policies[0].net.layers[0].weight;
+        if is_host(&weight.device()) && weight.dtype() == DType::F32 {
+            Pass::Host
         } else {
-            FirstLayer::Dense
+            Pass::Graph
+        }
+    }
+
+    /// Evaluates every network on all its rows (spec §6 step 1). The fast passes keep the
+    /// outputs for [`Agent::update`] with the per-row layout.
+    pub fn snapshot(&mut self, pass: Pass) -> Result<Snapshot> {
+        let (task_rows, cell_rows) = (&self.task_rows, &self.cell_rows);
+        let outputs_of = |nets: &mut [Trained], rows| -> Vec<Kept> {
+            nets.iter_mut().map(|t| pass_outputs(&mut t.net, rows, pass)).collect()
         };
-        let policy: Vec<Tensor<2>> = self
-            .policies
-            .iter()
-            .map(|t| t.net.forward(&self.task_rows, first))
-            .collect();
-        let value: Vec<Tensor<2>> = self
-            .values
-            .iter()
-            .map(|t| t.net.forward(&self.task_rows, first))
-            .collect();
-        let z: Vec<Tensor<2>> = self.z.iter().map(|t| t.net.forward(&self.cell_rows, first)).collect();
+        let policy = outputs_of(&mut self.policies, task_rows);
+        let value = outputs_of(&mut self.values, task_rows);
+        let z = outputs_of(&mut self.z, cell_rows);
 
         let probs = |logits: &Tensor<2>| read(softmax(logits.clone().detach(), 1));
         let (f, n) = (self.n_cells, self.n_tasks);
         let mut pi = vec![vec![[0.0; N_ACTIONS]; f]; n];
         let mut v = vec![vec![0.0; f]; n];
-        let policy_probs: Vec<Vec<f32>> = policy.iter().map(probs).collect();
-        let value_out: Vec<Vec<f32>> = value.iter().map(|t| read(t.clone().detach())).collect();
+        let policy_probs: Vec<Vec<f32>> = policy.iter().map(|k| probs(&k.out)).collect();
+        let value_out: Vec<Vec<f32>> = value.iter().map(|k| read(k.out.clone().detach())).collect();
         for k in 0..n {
             let net = self.net_of(k);
             for c in 0..f {
@@ -239,7 +327,7 @@ impl Agent {
         }
         let z_share: Vec<Vec<f32>> = z
             .iter()
-            .map(|t| probs(t).chunks(2).map(|p| p[SHARE]).collect())
+            .map(|k| probs(&k.out).chunks(2).map(|p| p[SHARE]).collect())
             .collect();
         // Name the first network whose outputs are not finite (in `all` order).
         let outputs_read = policy_probs.iter().chain(&value_out).chain(&z_share);
@@ -253,7 +341,7 @@ impl Agent {
                 t.name
             )));
         }
-        let outputs = keep_graph.then_some(Outputs { policy, value, z });
+        let outputs = (pass != Pass::Plain).then_some(Outputs { policy, value, z });
         Ok(Snapshot {
             pi,
             v,
@@ -304,22 +392,48 @@ impl Agent {
         policy.chain(value).chain(z).collect()
     }
 
-    /// One RMSProp step per network with a non-empty batch (spec §6 step 5; §9.4b: an empty
-    /// batch skips its network). Fails on a non-finite loss, naming the network.
-    pub fn update(&mut self, snapshot: Snapshot, targets: &AgentTargets) -> Result<UpdateLosses> {
+    /// Every network's loss at the snapshot's parameters and its gradient, in
+    /// [`Agent::all`] order (None where the batch is empty). Fails on a non-finite loss,
+    /// naming the network.
+    pub fn gradients(
+        &mut self,
+        snapshot: Snapshot,
+        targets: &AgentTargets,
+    ) -> Result<Vec<Option<(f32, GradientsParams)>>> {
         let losses = self.losses(&snapshot, targets);
-        drop(snapshot);
-        let mut report = UpdateLosses::default();
-        let nets = self.all_mut();
-        let (np, nv) = (targets.policy.len(), targets.value.len());
-        for (idx, (trained, (name, loss))) in nets.zip(losses).enumerate() {
-            let value = match loss {
+        let kept: Vec<Option<&Kept>> = match &snapshot.outputs {
+            Some(outputs) => outputs.all().map(Some).collect(),
+            None => vec![None; losses.len()],
+        };
+        let mut out = Vec::with_capacity(losses.len());
+        for ((trained, (name, loss)), kept) in self.all_mut().zip(losses).zip(kept) {
+            out.push(match loss {
                 Some(loss) => {
                     let value: f32 = loss.clone().into_scalar();
                     if !value.is_finite() {
                         return Err(Error::Numerical(format!("the loss of network {name} is {value}")));
                     }
-                    trained.step(loss);
+                    Some((value, trained.gradients(loss, kept)))
+                }
+                None => None,
+            });
+        }
+        Ok(out)
+    }
+
+    /// One RMSProp step per network with a non-empty batch (spec §6 step 5; §9.4b: an empty
+    /// batch skips its network). Fails on a non-finite loss, naming the network, before any
+    /// network has stepped.
+    pub fn update(&mut self, snapshot: Snapshot, targets: &AgentTargets) -> Result<UpdateLosses> {
+        // All gradients first: the snapshot (and on the graph pass, its references to the
+        // parameters) is gone before the optimizer updates the buffers in place.
+        let gradients = self.gradients(snapshot, targets)?;
+        let mut report = UpdateLosses::default();
+        let (np, nv) = (targets.policy.len(), targets.value.len());
+        for (idx, (trained, g)) in self.all_mut().zip(gradients).enumerate() {
+            let value = match g {
+                Some((value, grads)) => {
+                    trained.step(grads);
                     value
                 }
                 None => f32::NAN,

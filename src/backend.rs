@@ -69,6 +69,14 @@ impl Backend {
     }
 }
 
+/// Whether tensors on `device` live in host memory (the CPU backends), where one loop over
+/// their elements beats a chain of tensor ops.
+pub fn is_host(device: &Device) -> bool {
+    #[allow(deprecated)]
+    let ndarray = Device::ndarray();
+    *device == Device::flex() || *device == ndarray
+}
+
 impl std::fmt::Display for Backend {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

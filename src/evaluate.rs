@@ -5,6 +5,7 @@ use std::path::Path;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::agent::Pass;
 use crate::env::{N_ACTIONS, StartSchedule};
 use crate::error::Result;
 use crate::io::create_dir;
@@ -36,8 +37,8 @@ pub fn greedy_action(p: &[f32; N_ACTIONS]) -> usize {
 
 /// Runs each task's policy at the checkpoint's parameters: sampled from π (or greedy) with
 /// a generator seeded by `seed`.
-pub fn evaluate(run: &Run, starts: EvalStarts, greedy: bool, seed: u64) -> Result<Vec<TaskEval>> {
-    let snapshot = run.agent.snapshot(false)?;
+pub fn evaluate(run: &mut Run, starts: EvalStarts, greedy: bool, seed: u64) -> Result<Vec<TaskEval>> {
+    let snapshot = run.agent.snapshot(Pass::Plain)?;
     let cells: Vec<usize> = match starts {
         EvalStarts::Random(n) => StartSchedule::seeded(&run.map, seed).starts(0, n),
         EvalStarts::EveryCell => (0..run.map.cells.len()).collect(),
@@ -70,9 +71,9 @@ pub fn evaluate(run: &Run, starts: EvalStarts, greedy: bool, seed: u64) -> Resul
 
 /// Draws each task policy's most likely action per cell as arrows, coloured by its
 /// probability, into `out/policy.png` and `.svg`.
-pub fn show_policy(run: &Run, out: &Path) -> Result<()> {
+pub fn show_policy(run: &mut Run, out: &Path) -> Result<()> {
     create_dir(out)?;
-    let snapshot = run.agent.snapshot(false)?;
+    let snapshot = run.agent.snapshot(Pass::Plain)?;
     let panels: Vec<GridPanel> = snapshot
         .pi
         .iter()

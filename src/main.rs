@@ -282,13 +282,13 @@ fn run(cli: Cli) -> sef::Result<()> {
             seed,
             backend,
         } => {
-            let run = sef::checkpoint::load_with(&checkpoint, backend)?;
+            let mut run = sef::checkpoint::load_with(&checkpoint, backend)?;
             let starts = if every_cell {
                 EvalStarts::EveryCell
             } else {
                 EvalStarts::Random(episodes)
             };
-            let evals = sef::evaluate::evaluate(&run, starts, greedy, seed)?;
+            let evals = sef::evaluate::evaluate(&mut run, starts, greedy, seed)?;
             println!(
                 "{} on {}, iteration {} ({}, {}):",
                 run.config.method,
@@ -363,8 +363,8 @@ fn run(cli: Cli) -> sef::Result<()> {
             Ok(())
         }
         Command::ShowPolicy { checkpoint, out } => {
-            let run = sef::checkpoint::load(&checkpoint)?;
-            sef::evaluate::show_policy(&run, &out)?;
+            let mut run = sef::checkpoint::load(&checkpoint)?;
+            sef::evaluate::show_policy(&mut run, &out)?;
             println!("wrote {}", out.join("policy.png").display());
             Ok(())
         }

@@ -6,7 +6,7 @@ use std::time::Instant;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, AgentTargets, UpdateLosses};
+use crate::agent::{Agent, AgentTargets, Pass, UpdateLosses};
 use crate::env::{DistanceField, Map, Oracle, StartSchedule};
 use crate::error::{Error, Result};
 use crate::losses::Layout;
@@ -120,7 +120,11 @@ pub fn iterate<R: Rng>(
         Error::Numerical(m) => Error::Numerical(format!("iteration {iteration}: {m}")),
         e => e,
     };
-    let snapshot = agent.snapshot(params.layout == Layout::PerRow).map_err(at_iteration)?;
+    let pass = match params.layout {
+        Layout::PerRow => agent.fast_pass(),
+        Layout::PerSample => Pass::Plain,
+    };
+    let snapshot = agent.snapshot(pass).map_err(at_iteration)?;
     let t1 = Instant::now();
 
     // Steps 2-3: E episodes per task from the shared starts, then R_t and A_t.

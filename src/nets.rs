@@ -5,11 +5,13 @@
 //! share) and Baseline-2's compound policy and value on [state one-hot ‖ task one-hot]. They
 //! differ only in sizes, so they are one type, [`Mlp`], with the role given by its config.
 
-use burn::module::{Module, Param};
+use burn::module::{Module, Param, ParamId, ParamMapper};
 use burn::nn::{Linear, Relu};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
+
+use crate::hostmlp;
 
 /// Shape of one network.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -64,6 +66,40 @@ pub struct Mlp {
     activation: Relu,
 }
 
+/// A parameter moved out of its tensor into host memory, with what puts it back as it was.
+struct HostParam<const D: usize> {
+    id: ParamId,
+    mapper: ParamMapper<Tensor<D>>,
+    require_grad: bool,
+    data: TensorData,
+}
+
+impl<const D: usize> HostParam<D> {
+    fn take(param: Param<Tensor<D>>) -> Self {
+        let (id, tensor, mapper) = param.consume();
+        HostParam {
+            id,
+            mapper,
+            require_grad: tensor.is_require_grad(),
+            data: tensor.into_data(),
+        }
+    }
+
+    fn slice(&self) -> &[f32] {
+        self.data.as_slice::<f32>().expect("host layers are f32")
+    }
+
+    fn restore(self, device: &Device) -> Param<Tensor<D>> {
+        let tensor = Tensor::<D>::from_data(self.data, device);
+        let tensor = if self.require_grad {
+            tensor.require_grad()
+        } else {
+            tensor
+        };
+        Param::from_mapped_value(self.id, tensor, self.mapper)
+    }
+}
+
 impl MlpConfig {
     /// A network with U(±1/√fan_in) weights and biases (the authors' TF init, and Burn's
     /// `Linear` default) drawn from `rng`, so the same seed gives the same network.
@@ -100,6 +136,41 @@ impl Mlp {
             layers: std::mem::take(&mut self.layers),
             activation: Relu::new(),
         }
+    }
+
+    /// Runs `f` on the parameters' host memory (CPU backends, f32), layer by layer. The
+    /// buffers move out of their tensors and back, so nothing is copied while no other
+    /// tensor shares them.
+    pub fn with_host_layers<R>(&mut self, f: impl FnOnce(&[hostmlp::Layer]) -> R) -> R {
+        let device = self.layers[0].weight.device();
+        let parts: Vec<_> = std::mem::take(&mut self.layers)
+            .into_iter()
+            .map(|l| {
+                (
+                    HostParam::take(l.weight),
+                    HostParam::take(l.bias.expect("sef layers have a bias")),
+                )
+            })
+            .collect();
+        let views: Vec<hostmlp::Layer> = parts
+            .iter()
+            .map(|(w, b)| hostmlp::Layer {
+                weight: w.slice(),
+                bias: b.slice(),
+                fan_in: w.data.shape()[0],
+                fan_out: w.data.shape()[1],
+            })
+            .collect();
+        let out = f(&views);
+        drop(views);
+        self.layers = parts
+            .into_iter()
+            .map(|(w, b)| Linear {
+                weight: w.restore(&device),
+                bias: Some(b.restore(&device)),
+            })
+            .collect();
+        out
     }
 
     /// Raw outputs (logits for π and Z, the value for V) for the given one-hot rows.

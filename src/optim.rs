@@ -4,6 +4,8 @@ use burn::optim::{LearningRate, ModuleOptimizer, Optimizer, RecordState, RmsProp
 use burn::tensor::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 
+use crate::backend::is_host;
+
 /// TF1 `tf.train.RMSPropOptimizer` with momentum 0, not centered:
 /// `ms ← ρ·ms + (1−ρ)·g²;  θ ← θ − lr·g / sqrt(ms + ε)`, with `ms` starting at 1.0.
 /// (Burn's and PyTorch's RMSProp start `ms` at 0 and put ε outside the root: much larger
@@ -70,7 +72,28 @@ impl Tf1RmsProp {
 
     /// The same update as one loop over host memory (CPU backends): the same operations in
     /// the same order per element, so the results are identical to [`Self::step_tensor_ops`].
+    /// Runs with AVX-512 where the CPU has it (IEEE arithmetic either way, so the same bits).
     pub fn step_host(&self, lr: f32, theta: &mut [f32], grad: &[f32], ms: &mut [f32]) {
+        assert!(
+            theta.len() == grad.len() && grad.len() == ms.len(),
+            "step_host: lengths differ"
+        );
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { self.step_host_avx512(lr, theta, grad, ms) };
+        }
+        self.step_host_loop(lr, theta, grad, ms);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn step_host_avx512(&self, lr: f32, theta: &mut [f32], grad: &[f32], ms: &mut [f32]) {
+        self.step_host_loop(lr, theta, grad, ms);
+    }
+
+    #[inline(always)]
+    fn step_host_loop(&self, lr: f32, theta: &mut [f32], grad: &[f32], ms: &mut [f32]) {
         let (rho, eps) = (self.decay, self.epsilon);
         for ((t, &g), m) in theta.iter_mut().zip(grad).zip(ms.iter_mut()) {
             *m = *m * rho + g * g * (1.0 - rho);
@@ -78,14 +101,6 @@ impl Tf1RmsProp {
             *t -= g / (*m + eps).sqrt() * lr;
         }
     }
-}
-
-/// Whether a tensor lives in host memory under a CPU backend, where one fused loop over its
-/// elements beats a chain of tensor ops.
-fn on_host(device: &Device) -> bool {
-    #[allow(deprecated)]
-    let ndarray = Device::ndarray();
-    *device == Device::flex() || *device == ndarray
 }
 
 impl Optimizer for Tf1RmsProp {
@@ -105,7 +120,7 @@ impl Optimizer for Tf1RmsProp {
         };
         let lr = lr as f32;
         // Half-precision tensors (an exported model) take the generic path.
-        let host = on_host(&device)
+        let host = is_host(&device)
             && [tensor.dtype(), grad.dtype(), ms.dtype()]
                 .iter()
                 .all(|d| *d == DType::F32);

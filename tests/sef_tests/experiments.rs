@@ -140,22 +140,22 @@ fn eval_reproduces_for_a_seed_and_across_cpu_backends() {
     };
     let mut run = sef::Run::new(cfg).unwrap();
     run.train(dir.path(), &mut |_, _| {}).unwrap();
-    let flex = sef::checkpoint::load(dir.path()).unwrap();
-    let a = evaluate(&flex, EvalStarts::Random(50), false, 9).unwrap();
-    assert_eq!(a, evaluate(&flex, EvalStarts::Random(50), false, 9).unwrap());
-    assert_ne!(a, evaluate(&flex, EvalStarts::Random(50), false, 10).unwrap());
+    let mut flex = sef::checkpoint::load(dir.path()).unwrap();
+    let a = evaluate(&mut flex, EvalStarts::Random(50), false, 9).unwrap();
+    assert_eq!(a, evaluate(&mut flex, EvalStarts::Random(50), false, 9).unwrap());
+    assert_ne!(a, evaluate(&mut flex, EvalStarts::Random(50), false, 10).unwrap());
     // The reloaded networks are the trained ones.
     assert_eq!(
-        evaluate(&run, EvalStarts::EveryCell, true, 0).unwrap(),
-        evaluate(&flex, EvalStarts::EveryCell, true, 0).unwrap()
+        evaluate(&mut run, EvalStarts::EveryCell, true, 0).unwrap(),
+        evaluate(&mut flex, EvalStarts::EveryCell, true, 0).unwrap()
     );
     // The same numbers on ndarray, greedy and sampled.
-    let nd = sef::checkpoint::load_with(dir.path(), Some(Backend::Ndarray)).unwrap();
+    let mut nd = sef::checkpoint::load_with(dir.path(), Some(Backend::Ndarray)).unwrap();
     assert_eq!(
-        evaluate(&nd, EvalStarts::EveryCell, true, 0).unwrap(),
-        evaluate(&flex, EvalStarts::EveryCell, true, 0).unwrap()
+        evaluate(&mut nd, EvalStarts::EveryCell, true, 0).unwrap(),
+        evaluate(&mut flex, EvalStarts::EveryCell, true, 0).unwrap()
     );
-    assert_eq!(evaluate(&nd, EvalStarts::Random(50), false, 9).unwrap(), a);
+    assert_eq!(evaluate(&mut nd, EvalStarts::Random(50), false, 9).unwrap(), a);
 }
 
 #[test]
@@ -166,9 +166,9 @@ fn shipped_models_reach_every_goal_greedily() {
         if !dir.is_dir() {
             continue;
         }
-        let run = sef::checkpoint::load(&dir).unwrap();
+        let mut run = sef::checkpoint::load(&dir).unwrap();
         assert!(!run.resumable, "{}: models ship without optimizer state", dir.display());
-        for e in evaluate(&run, EvalStarts::EveryCell, true, 0).unwrap() {
+        for e in evaluate(&mut run, EvalStarts::EveryCell, true, 0).unwrap() {
             assert!(
                 e.stats.success_rate >= 0.95,
                 "{} task {}: greedy success {}",

@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::common::grid;
-use sef::agent::Agent;
+use sef::agent::{Agent, AgentTargets, Pass};
 use sef::env::Oracle;
 use sef::losses::Layout;
 use sef::nets::{FirstLayer, MlpConfig, OneHotRows};
@@ -374,22 +374,33 @@ fn init_is_uniform_in_the_fan_in_bound_and_seeded() {
     assert_eq!(a.num_params(), 324 * 256 + 256 + 256 * 256 + 256 + 256 * 8 + 8);
 }
 
-fn grads_of(net: &sef::nets::Mlp, loss: Tensor<1>) -> Vec<Vec<f32>> {
-    let grads = loss.backward();
+/// Every parameter's gradient in `grads`, layer by layer (weight, then bias as one row).
+fn grads_of(net: &sef::nets::Mlp, grads: &GradientsParams) -> Vec<Vec<f32>> {
     net.layers
         .iter()
         .flat_map(|l| {
             [
-                l.weight.val().grad(&grads).unwrap(),
-                l.bias.as_ref().unwrap().val().grad(&grads).unwrap().unsqueeze_dim(0),
+                grads.get::<2>(l.weight.id).unwrap(),
+                grads.get::<1>(l.bias.as_ref().unwrap().id).unwrap().unsqueeze_dim(0),
             ]
         })
         .map(|g: Tensor<2>| g.into_data().try_to_vec::<f32>().unwrap())
         .collect()
 }
 
-/// The fast path (per-row targets, one-hot lookup, snapshot reused) against the plain
-/// per-sample computation, on the same batch, for every network of every method.
+/// The largest difference of two gradients, against the tolerance `rel` of the larger's scale.
+fn assert_same_gradient(a: &[f32], b: &[f32], rel: f32, what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    let scale = b.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+    let diff = a.iter().zip(b).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
+    assert!(
+        diff <= rel * scale.max(1e-3),
+        "{what}: gradient differs by {diff} (scale {scale})"
+    );
+}
+
+/// Both fast passes (per-row targets: the host pass and Burn's graph with the lookup) against
+/// the plain per-sample computation, on the same batch, for every network of every method.
 fn fast_equals_plain(backend: Backend) {
     for method in Method::ALL {
         let config = TrainConfig {
@@ -405,17 +416,20 @@ fn fast_equals_plain(backend: Backend) {
         // Warm the networks up so Z and π are not at their init.
         run.step().unwrap();
         run.step().unwrap();
-        let agent: &Agent = &run.agent;
+        let agent: &mut Agent = &mut run.agent;
+        assert_eq!(agent.fast_pass(), Pass::Host, "{backend} is a host backend");
         let mut fast_targets = agent.targets(Layout::PerRow);
         let mut plain_targets = agent.targets(Layout::PerSample);
         // The same random batch into both layouts: π and Z get weighted classes, V returns.
+        // Rows are drawn from half the cells, so the host pass also skips rows without samples.
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let n_cells = run.map.cells.len();
+        let n_task_rows = agent.n_task_rows();
         let policy = fast_targets
             .policy
             .iter_mut()
             .zip(plain_targets.policy.iter_mut())
-            .map(|p| (p, agent.n_task_rows(), 8));
+            .map(|p| (p, n_task_rows, 8));
         let z = fast_targets
             .z
             .iter_mut()
@@ -424,7 +438,7 @@ fn fast_equals_plain(backend: Backend) {
         for ((ft, pt), rows, classes) in policy.chain(z) {
             for _ in 0..500 {
                 let (row, class, w) = (
-                    rng.random_range(0..rows),
+                    rng.random_range(0..rows / 2),
                     rng.random_range(0..classes),
                     rng.random_range(-1.0..1.0),
                 );
@@ -434,25 +448,26 @@ fn fast_equals_plain(backend: Backend) {
         }
         for (ft, pt) in fast_targets.value.iter_mut().zip(&mut plain_targets.value) {
             for _ in 0..500 {
-                let (row, r) = (rng.random_range(0..agent.n_task_rows()), rng.random_range(-1.0..1.0));
+                let (row, r) = (rng.random_range(0..n_task_rows / 2), rng.random_range(-1.0..1.0));
                 ft.push_return(row, r);
                 pt.push_return(row, r);
             }
         }
-        let fast = agent.losses(&agent.snapshot(true).unwrap(), &fast_targets);
-        let plain = agent.losses(&agent.snapshot(false).unwrap(), &plain_targets);
-        let nets: Vec<&sef::nets::Mlp> = agent.all().map(|t| &t.net).collect();
-        for ((net, (name, f)), (_, p)) in nets.iter().zip(fast).zip(plain) {
-            let (f, p) = (f.unwrap(), p.unwrap());
-            let (fv, pv): (f32, f32) = (f.clone().into_scalar(), p.clone().into_scalar());
-            assert!(close(fv, pv, 1e-5), "{method} {name}: loss {fv} vs {pv}");
-            for (gf, gp) in grads_of(net, f).iter().zip(grads_of(net, p)) {
-                let scale = gp.iter().fold(0.0f32, |m, x| m.max(x.abs()));
-                let diff = gf.iter().zip(&gp).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
-                assert!(
-                    diff <= 1e-5 * scale.max(1e-3),
-                    "{method} {name}: gradient differs by {diff} (scale {scale})"
-                );
+        let mut gradients = |pass: Pass, targets: &AgentTargets| {
+            let snapshot = agent.snapshot(pass).unwrap();
+            agent.gradients(snapshot, targets).unwrap()
+        };
+        let plain = gradients(Pass::Plain, &plain_targets);
+        let host = gradients(Pass::Host, &fast_targets);
+        let graph = gradients(Pass::Graph, &fast_targets);
+        let names: Vec<String> = agent.all().map(|t| t.name.clone()).collect();
+        for (pass, fast) in [("host", host), ("graph", graph)] {
+            for (((trained, name), f), p) in agent.all().zip(&names).zip(&fast).zip(&plain) {
+                let ((fv, fg), (pv, pg)) = (f.as_ref().unwrap(), p.as_ref().unwrap());
+                assert!(close(*fv, *pv, 1e-5), "{method} {pass} {name}: loss {fv} vs {pv}");
+                for (gf, gp) in grads_of(&trained.net, fg).iter().zip(grads_of(&trained.net, pg)) {
+                    assert_same_gradient(gf, &gp, 1e-5, &format!("{method} {pass} {name}"));
+                }
             }
         }
     }
@@ -545,4 +560,96 @@ fn tensors_round_trip_through_the_lookup() {
         let b: Vec<f32> = net.forward(&rows, FirstLayer::Lookup).into_data().try_to_vec().unwrap();
         assert!(a.iter().zip(&b).all(|(x, y)| close(*x, *y, 1e-6)), "{a:?} vs {b:?}");
     }
+}
+
+/// The host pass (forward with the lookup, backward written out) against Burn's autodiff of
+/// the dense one-hot product, for one to three hidden layers, one and two hot slots, repeated
+/// rows and rows with a zero output gradient; and the parameters come back as they went.
+fn host_pass_equals_autodiff(device: Device) {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for (hidden, per_row) in [(vec![7], 1), (vec![16, 16], 1), (vec![16, 16], 2), (vec![5, 9, 6], 2)] {
+        let d_input = 12;
+        let mut net = MlpConfig {
+            d_input,
+            hidden,
+            d_output: 3,
+        }
+        .init(&device, &mut rng);
+        let n_rows = 9;
+        let active: Vec<usize> = (0..n_rows)
+            .flat_map(|r| {
+                // Row 4 repeats row 1; with two slots the second is in the upper half.
+                let base = if r == 4 { 1 } else { r };
+                (0..per_row).map(move |slot| (base + 5 * slot) % d_input)
+            })
+            .collect();
+        let rows = OneHotRows { active, per_row };
+        // Rows 2 and 6 get no gradient.
+        let d_out: Vec<f32> = (0..n_rows * 3)
+            .map(|i| {
+                if [2, 6].contains(&(i / 3)) {
+                    0.0
+                } else {
+                    rng.random_range(-1.0..1.0)
+                }
+            })
+            .collect();
+        let before: Vec<Vec<f32>> = net
+            .layers
+            .iter()
+            .map(|l| l.weight.val().into_data().try_to_vec::<f32>().unwrap())
+            .collect();
+        let ids: Vec<_> = net.layers.iter().map(|l| l.weight.id).collect();
+
+        let acts = net.with_host_layers(|layers| sef::hostmlp::forward(layers, &rows));
+        let host_grads = net.with_host_layers(|layers| sef::hostmlp::backward(layers, &rows, &acts, &d_out));
+
+        let out = net.forward(&rows, FirstLayer::Dense);
+        let reference: Vec<f32> = out.clone().into_data().try_to_vec::<f32>().unwrap();
+        assert_same_gradient(acts.output(), &reference, 1e-6, "forward");
+        let weights = Tensor::<2>::from_data(burn::tensor::TensorData::new(d_out.clone(), [n_rows, 3]), &device);
+        let grads = (out * weights).sum().backward();
+        for (l, (layer, host)) in net.layers.iter().zip(&host_grads).enumerate() {
+            let w: Vec<f32> = layer
+                .weight
+                .val()
+                .grad(&grads)
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
+            let b: Vec<f32> = layer
+                .bias
+                .as_ref()
+                .unwrap()
+                .val()
+                .grad(&grads)
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
+            assert_same_gradient(&host.weight, &w, 1e-5, &format!("layer {l} weight"));
+            assert_same_gradient(&host.bias, &b, 1e-5, &format!("layer {l} bias"));
+        }
+        // The round trips left every parameter as it was, with its id and its gradient tracking.
+        let after: Vec<Vec<f32>> = net
+            .layers
+            .iter()
+            .map(|l| l.weight.val().into_data().try_to_vec::<f32>().unwrap())
+            .collect();
+        assert_eq!(before, after);
+        assert_eq!(ids, net.layers.iter().map(|l| l.weight.id).collect::<Vec<_>>());
+        assert!(net.layers.iter().all(|l| l.weight.val().is_require_grad()));
+    }
+}
+
+#[test]
+fn host_pass_equals_autodiff_on_flex() {
+    host_pass_equals_autodiff(Device::flex().autodiff());
+}
+
+#[test]
+#[allow(deprecated)]
+fn host_pass_equals_autodiff_on_ndarray() {
+    host_pass_equals_autodiff(Device::ndarray().autodiff());
 }

@@ -1,0 +1,262 @@
+//! The fast path's MLP pass on host memory (CPU backends): the forward over every input row
+//! with the activations kept, and the backward written out, calling the GEMM kernel Burn's
+//! flex backend uses into buffers of our own.
+//!
+//! Why: at these sizes (a few hundred rows, 256 wide) a Burn op costs about as much in
+//! allocation, zeroing, copies and graph bookkeeping as in arithmetic. Here bias and ReLU are
+//! fused into the products, nothing is allocated per op, and the backward pass runs only on
+//! the rows whose loss gradient is non-zero (cells no sample of the batch visited add exactly
+//! nothing). The math is Burn's `Linear`/`Relu` chain; tests compare the gradients with
+//! Burn's autodiff on the plain per-sample loss.
+//!
+//! Layout: every matrix is row-major; a layer's weight is `[fan_in, fan_out]` (Burn's
+//! `Linear`), and `x·W + b` maps a row of width fan_in to one of width fan_out.
+
+use std::borrow::Cow;
+
+use crate::nets::OneHotRows;
+
+/// One fully connected layer's parameters, borrowed from host memory.
+#[derive(Clone, Copy, Debug)]
+pub struct Layer<'a> {
+    pub weight: &'a [f32],
+    pub bias: &'a [f32],
+    pub fan_in: usize,
+    pub fan_out: usize,
+}
+
+/// The outputs of every layer on every row: ReLU'd for hidden layers, raw for the last.
+#[derive(Clone, Debug)]
+pub struct Activations {
+    pub rows: usize,
+    layers: Vec<Vec<f32>>,
+}
+
+impl Activations {
+    /// The network's raw outputs, `[rows, d_output]`.
+    pub fn output(&self) -> &[f32] {
+        self.layers.last().expect("a network has at least one layer")
+    }
+}
+
+/// The gradient of one layer's weight and bias.
+#[derive(Clone, Debug)]
+pub struct LayerGrad {
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+}
+
+/// A matrix operand over a slice: element (r, c) is `data[r·row_stride + c·col_stride]`, so a
+/// transpose is the same slice with the strides swapped.
+#[derive(Clone, Copy)]
+struct View<'a> {
+    data: &'a [f32],
+    rows: usize,
+    cols: usize,
+    row_stride: usize,
+    col_stride: usize,
+}
+
+impl<'a> View<'a> {
+    fn row_major(data: &'a [f32], rows: usize, cols: usize) -> Self {
+        View {
+            data,
+            rows,
+            cols,
+            row_stride: cols,
+            col_stride: 1,
+        }
+    }
+
+    fn transposed(self) -> Self {
+        View {
+            rows: self.cols,
+            cols: self.rows,
+            row_stride: self.col_stride,
+            col_stride: self.row_stride,
+            ..self
+        }
+    }
+
+    /// Whether every element lies inside the slice.
+    fn in_bounds(&self) -> bool {
+        self.rows == 0
+            || self.cols == 0
+            || (self.rows - 1) * self.row_stride + (self.cols - 1) * self.col_stride < self.data.len()
+    }
+}
+
+/// Products below this many multiply-adds stay on one thread (flex's threshold).
+const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
+
+/// `a·b` into a fresh row-major `[a.rows, b.cols]` buffer.
+fn matmul(a: View, b: View) -> Vec<f32> {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    assert!(
+        a.in_bounds() && b.in_bounds() && b.rows == k,
+        "matmul: shapes [{m}, {k}]·[{}, {n}]",
+        b.rows
+    );
+    if m == 0 || n == 0 || k == 0 {
+        return vec![0.0; m * n];
+    }
+    let parallelism = if rayon::current_num_threads() > 1 && m * n * k >= PARALLEL_THRESHOLD {
+        gemm::Parallelism::Rayon(0)
+    } else {
+        gemm::Parallelism::None
+    };
+    let mut dst: Vec<f32> = Vec::with_capacity(m * n);
+    // SAFETY: the assert above keeps every element gemm reads (a: m×k, b: k×n, at their
+    // strides) inside its slice. dst has room for m×n row-major elements; with `read_dst`
+    // false gemm computes dst := a·b without reading dst, writing all m×n of them, so the
+    // length is set only after every element is initialised (no zeroing pass needed).
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            a.data.as_ptr(),
+            a.col_stride as isize,
+            a.row_stride as isize,
+            b.data.as_ptr(),
+            b.col_stride as isize,
+            b.row_stride as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+        dst.set_len(m * n);
+    }
+    dst
+}
+
+// The element loops below are written as selects over zipped slices so they vectorize.
+
+/// `y ← y + b` on every row, then max(·, 0) if `relu` (keeping NaN, as Burn's ReLU does).
+fn add_bias(y: &mut [f32], bias: &[f32], relu: bool) {
+    for row in y.chunks_exact_mut(bias.len()) {
+        for (v, b) in row.iter_mut().zip(bias) {
+            let x = *v + b;
+            *v = if relu && x < 0.0 { 0.0 } else { x };
+        }
+    }
+}
+
+fn add_assign(acc: &mut [f32], x: &[f32]) {
+    for (a, b) in acc.iter_mut().zip(x) {
+        *a += b;
+    }
+}
+
+fn weight_row<'a>(layer: &Layer<'a>, input: usize) -> &'a [f32] {
+    &layer.weight[input * layer.fan_out..(input + 1) * layer.fan_out]
+}
+
+/// The forward pass on every row of `rows`: the first layer is the sum of the active rows of
+/// its weight (a one-hot input times a matrix), the others are products with the bias fused.
+pub fn forward(layers: &[Layer], rows: &OneHotRows) -> Activations {
+    let n = rows.len();
+    let last = layers.len() - 1;
+    let mut outputs: Vec<Vec<f32>> = Vec::with_capacity(layers.len());
+    for (l, layer) in layers.iter().enumerate() {
+        let w = layer.fan_out;
+        let mut y = match outputs.last() {
+            // x·W for one-hot x: W[a₀] + W[a₁] + …, summed in the order Burn's lookup sums them.
+            None => {
+                let mut y = Vec::with_capacity(n * w);
+                for active in rows.active.chunks_exact(rows.per_row) {
+                    y.extend_from_slice(weight_row(layer, active[0]));
+                    let start = y.len() - w;
+                    let row = &mut y[start..];
+                    for &a in &active[1..] {
+                        add_assign(row, weight_row(layer, a));
+                    }
+                }
+                y
+            }
+            Some(x) => matmul(
+                View::row_major(x, n, layer.fan_in),
+                View::row_major(layer.weight, layer.fan_in, w),
+            ),
+        };
+        add_bias(&mut y, layer.bias, l < last);
+        outputs.push(y);
+    }
+    Activations {
+        rows: n,
+        layers: outputs,
+    }
+}
+
+/// The rows `live` of a row-major matrix of width `w`.
+fn gather(x: &[f32], w: usize, live: &[usize]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(live.len() * w);
+    for &r in live {
+        out.extend_from_slice(&x[r * w..(r + 1) * w]);
+    }
+    out
+}
+
+/// The gradient of every layer's weight and bias given `d_output`, the loss gradient with
+/// respect to the outputs (`[rows, d_output]`), at the parameters `forward` ran with.
+pub fn backward(layers: &[Layer], rows: &OneHotRows, acts: &Activations, d_output: &[f32]) -> Vec<LayerGrad> {
+    let d_out = layers.last().expect("a network has at least one layer").fan_out;
+    assert_eq!(d_output.len(), acts.rows * d_out, "backward: d_output shape");
+    // Rows with an all-zero output gradient contribute exactly zero to every gradient.
+    let live: Vec<usize> = (0..acts.rows)
+        .filter(|&r| d_output[r * d_out..(r + 1) * d_out].iter().any(|&g| g != 0.0))
+        .collect();
+    let m = live.len();
+    // δ: the loss gradient with respect to the current layer's output, on the live rows.
+    let mut delta = gather(d_output, d_out, &live);
+    let mut grads: Vec<LayerGrad> = Vec::with_capacity(layers.len());
+    for (l, layer) in layers.iter().enumerate().rev() {
+        let (fan_in, fan_out) = (layer.fan_in, layer.fan_out);
+        let mut bias = vec![0.0f32; fan_out];
+        for row in delta.chunks_exact(fan_out) {
+            add_assign(&mut bias, row);
+        }
+        let weight = if l == 0 {
+            // The lookup's gradient: each live row's δ scattered onto its active input rows.
+            let mut weight = vec![0.0f32; fan_in * fan_out];
+            for (&r, d) in live.iter().zip(delta.chunks_exact(fan_out)) {
+                for &a in &rows.active[r * rows.per_row..(r + 1) * rows.per_row] {
+                    add_assign(&mut weight[a * fan_out..(a + 1) * fan_out], d);
+                }
+            }
+            weight
+        } else {
+            let below = &acts.layers[l - 1];
+            let input: Cow<[f32]> = if m == acts.rows {
+                Cow::Borrowed(below)
+            } else {
+                Cow::Owned(gather(below, fan_in, &live))
+            };
+            // ∂L/∂W = xᵀ·δ.
+            let weight = matmul(
+                View::row_major(&input, m, fan_in).transposed(),
+                View::row_major(&delta, m, fan_out),
+            );
+            // ∂L/∂x = δ·Wᵀ, through the ReLU that made x (zero where x = 0).
+            let mut d_input = matmul(
+                View::row_major(&delta, m, fan_out),
+                View::row_major(layer.weight, fan_in, fan_out).transposed(),
+            );
+            for (d, &x) in d_input.iter_mut().zip(input.iter()) {
+                *d = if x > 0.0 { *d } else { 0.0 };
+            }
+            delta = d_input;
+            weight
+        };
+        grads.push(LayerGrad { weight, bias });
+    }
+    grads.reverse();
+    grads
+}
