@@ -5,6 +5,7 @@ use burn::tensor::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::is_host;
+use crate::host::with_avx512;
 
 /// TF1 `tf.train.RMSPropOptimizer` with momentum 0, not centered:
 /// `ms ← ρ·ms + (1−ρ)·g²;  θ ← θ − lr·g / sqrt(ms + ε)`, with `ms` starting at 1.0.
@@ -72,24 +73,12 @@ impl Tf1RmsProp {
 
     /// The same update as one loop over host memory (CPU backends): the same operations in
     /// the same order per element, so the results are identical to [`Self::step_tensor_ops`].
-    /// Runs with AVX-512 where the CPU has it (IEEE arithmetic either way, so the same bits).
     pub fn step_host(&self, lr: f32, theta: &mut [f32], grad: &[f32], ms: &mut [f32]) {
-        assert!(
-            theta.len() == grad.len() && grad.len() == ms.len(),
-            "step_host: lengths differ"
+        assert!(theta.len() == grad.len() && grad.len() == ms.len(), "step_host: lengths differ");
+        with_avx512(
+            #[inline(always)]
+            || self.step_host_loop(lr, theta, grad, ms),
         );
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, checked just above.
-            return unsafe { self.step_host_avx512(lr, theta, grad, ms) };
-        }
-        self.step_host_loop(lr, theta, grad, ms);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    fn step_host_avx512(&self, lr: f32, theta: &mut [f32], grad: &[f32], ms: &mut [f32]) {
-        self.step_host_loop(lr, theta, grad, ms);
     }
 
     #[inline(always)]
