@@ -10,7 +10,7 @@ use crate::backend::is_host;
 use crate::env::{Map, N_ACTIONS};
 use crate::error::{Error, Result};
 use crate::hostmlp::{self, Activations};
-use crate::losses::{Layout, Targets, squared_error, weighted_nll};
+use crate::losses::{Layout, Loss, SQUARED_ERROR, Targets, WEIGHTED_NLL, softmax_rows};
 use crate::nets::{FirstLayer, Mlp, MlpConfig, OneHotRows};
 use crate::optim::OptimizerKind;
 use crate::zlearn::{SHARE, pairs};
@@ -26,24 +26,51 @@ pub struct Trained {
 }
 
 impl Trained {
-    /// The gradient of `loss` with respect to every parameter: Burn's backward pass through
-    /// the graph, or, when the loss was built on host-computed outputs (`kept`), Burn's
-    /// backward pass to the outputs and the MLP's written out from there.
-    fn gradients(&mut self, loss: Tensor<1>, kept: Option<&Kept>) -> GradientsParams {
-        let grads = loss.backward();
-        let Some(Kept {
-            out,
-            host: Some((rows, acts)),
-        }) = kept
-        else {
-            return GradientsParams::from_grads(grads, &self.net);
+    /// The loss on targets `t` at the snapshot's parameters and its gradient with respect to
+    /// every parameter (None for an empty batch). On the host pass, both are written out;
+    /// otherwise Burn differentiates the loss on the kept graph outputs (per-row targets) or
+    /// on a fresh forward pass over the samples' rows (per-sample targets, the reference).
+    fn gradient(
+        &mut self,
+        t: &Targets,
+        rows: &OneHotRows,
+        kept: Option<&Outputs>,
+        loss: Loss,
+    ) -> Result<Option<(f32, GradientsParams)>> {
+        if t.is_empty() {
+            return Ok(None);
+        }
+        let finite = |value: f32| {
+            if value.is_finite() {
+                Ok(value)
+            } else {
+                Err(Error::Numerical(format!(
+                    "the loss of network {} is {value}",
+                    self.name
+                )))
+            }
         };
-        let d_out = out.grad(&grads).expect("host outputs are a leaf that requires grad");
-        let device = d_out.device();
-        let d_out = read(d_out);
+        if let (Layout::PerRow, Some(Outputs::Host(rows, acts))) = (t.layout(), kept) {
+            let (value, d_out) = (loss.host)(acts.output(), t);
+            let value = finite(value)?;
+            return Ok(Some((value, self.host_gradients(rows, acts, &d_out))));
+        }
+        let outputs = match (t.layout(), kept) {
+            (Layout::PerRow, Some(Outputs::Tensor(out))) => out.clone(),
+            (Layout::PerRow, _) => self.net.forward(rows, FirstLayer::Lookup),
+            (Layout::PerSample, _) => self.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
+        };
+        let loss = (loss.tensor)(outputs, t);
+        let value = finite(loss.clone().into_scalar())?;
+        Ok(Some((value, GradientsParams::from_grads(loss.backward(), &self.net))))
+    }
+
+    /// The MLP's backward pass from `d_out` on host memory, as Burn gradients.
+    fn host_gradients(&mut self, rows: &OneHotRows, acts: &Activations, d_out: &[f32]) -> GradientsParams {
+        let device = self.net.layers[0].weight.device().inner();
         let layer_grads = self
             .net
-            .with_host_layers(|layers| hostmlp::backward(layers, rows, acts, &d_out));
+            .with_host_layers(|layers| hostmlp::backward(layers, rows, acts, d_out));
         let mut params = GradientsParams::new();
         for (layer, g) in self.net.layers.iter().zip(layer_grads) {
             let [fan_in, fan_out] = layer.weight.dims();
@@ -115,50 +142,52 @@ pub struct Snapshot {
     pub pi: Vec<Vec<[f32; N_ACTIONS]>>,
     pub v: Vec<Vec<f32>>,
     pub z_share: Vec<Vec<f32>>,
-    outputs: Option<Outputs>,
+    kept: Option<Kept>,
 }
 
-/// One network's outputs on all its rows: in Burn's graph ([`Pass::Graph`]), or a leaf made
-/// from the host pass, with the input rows and activations its backward pass needs.
-struct Kept {
-    out: Tensor<2>,
-    host: Option<(OneHotRows, Activations)>,
-}
-
-struct Outputs {
-    policy: Vec<Kept>,
-    value: Vec<Kept>,
-    z: Vec<Kept>,
+/// One network's outputs on all its rows, as a pass made them.
+enum Outputs {
+    /// A Burn tensor: in the autodiff graph on the graph pass, so the loss reuses it.
+    Tensor(Tensor<2>),
+    /// The host pass's activations, with the input rows its backward pass needs.
+    Host(OneHotRows, Activations),
 }
 
 impl Outputs {
-    fn all(&self) -> impl Iterator<Item = &Kept> {
-        self.policy.iter().chain(&self.value).chain(&self.z)
+    /// One network's outputs on `rows` by `pass`.
+    fn of(net: &mut Mlp, rows: &OneHotRows, pass: Pass) -> Self {
+        match pass {
+            Pass::Plain => Outputs::Tensor(net.forward(rows, FirstLayer::Dense)),
+            Pass::Graph => Outputs::Tensor(net.forward(rows, FirstLayer::Lookup)),
+            Pass::Host => Outputs::Host(
+                rows.clone(),
+                net.with_host_layers(|layers| hostmlp::forward(layers, rows)),
+            ),
+        }
+    }
+
+    /// The raw outputs, row-major.
+    fn raw(&self) -> Vec<f32> {
+        match self {
+            Outputs::Tensor(t) => read(t.clone().detach()),
+            Outputs::Host(_, acts) => acts.output().to_vec(),
+        }
+    }
+
+    /// Softmax over each row (π's and Z's class probabilities).
+    fn probs(&self) -> Vec<f32> {
+        match self {
+            Outputs::Tensor(t) => read(softmax(t.clone().detach(), 1)),
+            Outputs::Host(_, acts) => softmax_rows(acts.output(), acts.width()),
+        }
     }
 }
 
-/// One network's outputs on `rows` by `pass`.
-fn pass_outputs(net: &mut Mlp, rows: &OneHotRows, pass: Pass) -> Kept {
-    match pass {
-        Pass::Plain => Kept {
-            out: net.forward(rows, FirstLayer::Dense),
-            host: None,
-        },
-        Pass::Graph => Kept {
-            out: net.forward(rows, FirstLayer::Lookup),
-            host: None,
-        },
-        Pass::Host => {
-            let device = net.layers[0].weight.device();
-            let acts = net.with_host_layers(|layers| hostmlp::forward(layers, rows));
-            let d_out = acts.output().len() / acts.rows;
-            let out = Tensor::<2>::from_data(TensorData::new(acts.output().to_vec(), [acts.rows, d_out]), &device);
-            Kept {
-                out: out.require_grad(),
-                host: Some((rows.clone(), acts)),
-            }
-        }
-    }
+/// Every network's outputs, kept by a fast pass for the update.
+struct Kept {
+    policy: Vec<Outputs>,
+    value: Vec<Outputs>,
+    z: Vec<Outputs>,
 }
 
 /// The loss targets of every network for one iteration.
@@ -174,28 +203,6 @@ pub struct UpdateLosses {
     pub policy: Vec<f32>,
     pub value: Vec<f32>,
     pub z: Vec<f32>,
-}
-
-/// The losses of one kind of network: on the snapshot's kept outputs when the targets are
-/// per row, else on a fresh forward pass over the samples' rows (the plain reference).
-fn group_losses<'a>(
-    nets: &'a [Trained],
-    targets: &'a [Targets],
-    rows: &'a OneHotRows,
-    kept: Option<&'a [Kept]>,
-    loss: fn(Tensor<2>, &Targets) -> Tensor<1>,
-) -> impl Iterator<Item = (String, Option<Tensor<1>>)> + 'a {
-    nets.iter().zip(targets).enumerate().map(move |(j, (trained, t))| {
-        let value = (!t.is_empty()).then(|| {
-            let outputs = match (t.layout(), kept) {
-                (Layout::PerRow, Some(kept)) => kept[j].out.clone(),
-                (Layout::PerRow, None) => trained.net.forward(rows, FirstLayer::Lookup),
-                (Layout::PerSample, _) => trained.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
-            };
-            loss(outputs, t)
-        });
-        (trained.name.clone(), value)
-    })
 }
 
 fn read(t: Tensor<2>) -> Vec<f32> {
@@ -304,19 +311,18 @@ impl Agent {
     /// outputs for [`Agent::update`] with the per-row layout.
     pub fn snapshot(&mut self, pass: Pass) -> Result<Snapshot> {
         let (task_rows, cell_rows) = (&self.task_rows, &self.cell_rows);
-        let outputs_of = |nets: &mut [Trained], rows| -> Vec<Kept> {
-            nets.iter_mut().map(|t| pass_outputs(&mut t.net, rows, pass)).collect()
+        let outputs_of = |nets: &mut [Trained], rows| -> Vec<Outputs> {
+            nets.iter_mut().map(|t| Outputs::of(&mut t.net, rows, pass)).collect()
         };
         let policy = outputs_of(&mut self.policies, task_rows);
         let value = outputs_of(&mut self.values, task_rows);
         let z = outputs_of(&mut self.z, cell_rows);
 
-        let probs = |logits: &Tensor<2>| read(softmax(logits.clone().detach(), 1));
         let (f, n) = (self.n_cells, self.n_tasks);
         let mut pi = vec![vec![[0.0; N_ACTIONS]; f]; n];
         let mut v = vec![vec![0.0; f]; n];
-        let policy_probs: Vec<Vec<f32>> = policy.iter().map(|k| probs(&k.out)).collect();
-        let value_out: Vec<Vec<f32>> = value.iter().map(|k| read(k.out.clone().detach())).collect();
+        let policy_probs: Vec<Vec<f32>> = policy.iter().map(Outputs::probs).collect();
+        let value_out: Vec<Vec<f32>> = value.iter().map(Outputs::raw).collect();
         for k in 0..n {
             let net = self.net_of(k);
             for c in 0..f {
@@ -327,7 +333,7 @@ impl Agent {
         }
         let z_share: Vec<Vec<f32>> = z
             .iter()
-            .map(|k| probs(&k.out).chunks(2).map(|p| p[SHARE]).collect())
+            .map(|k| k.probs().chunks(2).map(|p| p[SHARE]).collect())
             .collect();
         // Name the first network whose outputs are not finite (in `all` order).
         let outputs_read = policy_probs.iter().chain(&value_out).chain(&z_share);
@@ -341,13 +347,8 @@ impl Agent {
                 t.name
             )));
         }
-        let outputs = (pass != Pass::Plain).then_some(Outputs { policy, value, z });
-        Ok(Snapshot {
-            pi,
-            v,
-            z_share,
-            outputs,
-        })
+        let kept = (pass != Pass::Plain).then_some(Kept { policy, value, z });
+        Ok(Snapshot { pi, v, z_share, kept })
     }
 
     /// Fresh, empty targets for every network.
@@ -364,34 +365,6 @@ impl Agent {
         }
     }
 
-    /// The loss of every network at the snapshot's parameters, without stepping, in
-    /// [`Agent::all`] order (None where a batch is empty).
-    pub fn losses(&self, snapshot: &Snapshot, targets: &AgentTargets) -> Vec<(String, Option<Tensor<1>>)> {
-        let kept = snapshot.outputs.as_ref();
-        let policy = group_losses(
-            &self.policies,
-            &targets.policy,
-            &self.task_rows,
-            kept.map(|o| &o.policy[..]),
-            weighted_nll,
-        );
-        let value = group_losses(
-            &self.values,
-            &targets.value,
-            &self.task_rows,
-            kept.map(|o| &o.value[..]),
-            squared_error,
-        );
-        let z = group_losses(
-            &self.z,
-            &targets.z,
-            &self.cell_rows,
-            kept.map(|o| &o.z[..]),
-            weighted_nll,
-        );
-        policy.chain(value).chain(z).collect()
-    }
-
     /// Every network's loss at the snapshot's parameters and its gradient, in
     /// [`Agent::all`] order (None where the batch is empty). Fails on a non-finite loss,
     /// naming the network.
@@ -400,23 +373,35 @@ impl Agent {
         snapshot: Snapshot,
         targets: &AgentTargets,
     ) -> Result<Vec<Option<(f32, GradientsParams)>>> {
-        let losses = self.losses(&snapshot, targets);
-        let kept: Vec<Option<&Kept>> = match &snapshot.outputs {
-            Some(outputs) => outputs.all().map(Some).collect(),
-            None => vec![None; losses.len()],
-        };
-        let mut out = Vec::with_capacity(losses.len());
-        for ((trained, (name, loss)), kept) in self.all_mut().zip(losses).zip(kept) {
-            out.push(match loss {
-                Some(loss) => {
-                    let value: f32 = loss.clone().into_scalar();
-                    if !value.is_finite() {
-                        return Err(Error::Numerical(format!("the loss of network {name} is {value}")));
-                    }
-                    Some((value, trained.gradients(loss, kept)))
-                }
-                None => None,
-            });
+        let kept = snapshot.kept.as_ref();
+        let groups = [
+            (
+                &mut self.policies,
+                &targets.policy,
+                &self.task_rows,
+                kept.map(|k| &k.policy),
+                WEIGHTED_NLL,
+            ),
+            (
+                &mut self.values,
+                &targets.value,
+                &self.task_rows,
+                kept.map(|k| &k.value),
+                SQUARED_ERROR,
+            ),
+            (
+                &mut self.z,
+                &targets.z,
+                &self.cell_rows,
+                kept.map(|k| &k.z),
+                WEIGHTED_NLL,
+            ),
+        ];
+        let mut out = Vec::new();
+        for (nets, targets, rows, kept, loss) in groups {
+            for (j, (trained, t)) in nets.iter_mut().zip(targets).enumerate() {
+                out.push(trained.gradient(t, rows, kept.map(|k| &k[j]), loss)?);
+            }
         }
         Ok(out)
     }

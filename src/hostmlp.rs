@@ -37,6 +37,11 @@ impl Activations {
     pub fn output(&self) -> &[f32] {
         self.layers.last().expect("a network has at least one layer")
     }
+
+    /// The number of outputs per row.
+    pub fn width(&self) -> usize {
+        self.output().len() / self.rows.max(1)
+    }
 }
 
 /// The gradient of one layer's weight and bias.

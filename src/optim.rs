@@ -74,7 +74,10 @@ impl Tf1RmsProp {
     /// The same update as one loop over host memory (CPU backends): the same operations in
     /// the same order per element, so the results are identical to [`Self::step_tensor_ops`].
     pub fn step_host(&self, lr: f32, theta: &mut [f32], grad: &[f32], ms: &mut [f32]) {
-        assert!(theta.len() == grad.len() && grad.len() == ms.len(), "step_host: lengths differ");
+        assert!(
+            theta.len() == grad.len() && grad.len() == ms.len(),
+            "step_host: lengths differ"
+        );
         with_avx512(
             #[inline(always)]
             || self.step_host_loop(lr, theta, grad, ms),
