@@ -205,6 +205,16 @@ pub struct UpdateLosses {
     pub z: Vec<f32>,
 }
 
+/// Burn's autodiff frees the graph entries of dropped tensors only inside `backward()`. The
+/// host pass never calls it, yet every parameter it and the optimizer hand back is a fresh
+/// leaf, so without a sweep the entries pile up (measured: RSS 85 -> 173 MB over 300 map 2
+/// iterations). A backward pass of a one-element leaf runs the sweep, in microseconds.
+fn sweep_autodiff_graph(device: &Device) {
+    if device.is_autodiff() {
+        Tensor::<1>::zeros([1], device).require_grad().sum().backward();
+    }
+}
+
 fn read(t: Tensor<2>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 network outputs")
 }
@@ -429,6 +439,7 @@ impl Agent {
                 _ => report.z.push(value),
             }
         }
+        sweep_autodiff_graph(&self.policies[0].net.layers[0].weight.device());
         Ok(report)
     }
 
