@@ -25,44 +25,61 @@ pub struct Trained {
     pub name: String,
 }
 
+/// One network's loss at the snapshot's parameters, ready for its backward pass.
+enum NetLoss {
+    /// The host pass: the loss gradient with respect to the outputs, and the input rows and
+    /// activations the MLP's backward pass needs.
+    Host(Vec<f32>, OneHotRows, Activations),
+    /// A Burn loss in the autodiff graph.
+    Tensor(Tensor<1>),
+}
+
 impl Trained {
-    /// The loss on targets `t` at the snapshot's parameters and its gradient with respect to
-    /// every parameter (None for an empty batch). On the host pass, both are written out;
-    /// otherwise Burn differentiates the loss on the kept graph outputs (per-row targets) or
-    /// on a fresh forward pass over the samples' rows (per-sample targets, the reference).
-    fn gradient(
-        &mut self,
+    /// The loss on targets `t` at the snapshot's parameters (None for an empty batch): on
+    /// the host pass written out with its output gradient; otherwise a Burn loss on the kept
+    /// graph outputs (per-row targets) or on a fresh forward pass over the samples' rows
+    /// (per-sample targets, the reference). Fails on a non-finite loss, naming the network.
+    fn loss(
+        &self,
         t: &Targets,
         rows: &OneHotRows,
-        kept: Option<&Outputs>,
+        kept: Option<Outputs>,
         loss: Loss,
-    ) -> Result<Option<(f32, GradientsParams)>> {
+    ) -> Result<Option<(f32, NetLoss)>> {
         if t.is_empty() {
             return Ok(None);
         }
-        let finite = |value: f32| {
-            if value.is_finite() {
-                Ok(value)
-            } else {
-                Err(Error::Numerical(format!(
-                    "the loss of network {} is {value}",
-                    self.name
-                )))
+        let (value, net_loss) = match (t.layout(), kept) {
+            (Layout::PerRow, Some(Outputs::Host(rows, acts))) => {
+                let (value, d_out) = (loss.host)(acts.output(), t);
+                (value, NetLoss::Host(d_out, rows, acts))
+            }
+            (layout, kept) => {
+                let outputs = match (layout, kept) {
+                    (Layout::PerRow, Some(Outputs::Tensor(out))) => out,
+                    (Layout::PerRow, _) => self.net.forward(rows, FirstLayer::Lookup),
+                    (Layout::PerSample, _) => self.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
+                };
+                let loss = (loss.tensor)(outputs, t);
+                (loss.clone().into_scalar(), NetLoss::Tensor(loss))
             }
         };
-        if let (Layout::PerRow, Some(Outputs::Host(rows, acts))) = (t.layout(), kept) {
-            let (value, d_out) = (loss.host)(acts.output(), t);
-            let value = finite(value)?;
-            return Ok(Some((value, self.host_gradients(rows, acts, &d_out))));
+        if !value.is_finite() {
+            return Err(Error::Numerical(format!(
+                "the loss of network {} is {value}",
+                self.name
+            )));
         }
-        let outputs = match (t.layout(), kept) {
-            (Layout::PerRow, Some(Outputs::Tensor(out))) => out.clone(),
-            (Layout::PerRow, _) => self.net.forward(rows, FirstLayer::Lookup),
-            (Layout::PerSample, _) => self.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
-        };
-        let loss = (loss.tensor)(outputs, t);
-        let value = finite(loss.clone().into_scalar())?;
-        Ok(Some((value, GradientsParams::from_grads(loss.backward(), &self.net))))
+        Ok(Some((value, net_loss)))
+    }
+
+    /// The loss's gradient with respect to every parameter: the MLP's backward pass written
+    /// out on host memory, or Burn's through the graph.
+    fn gradients(&mut self, loss: NetLoss) -> GradientsParams {
+        match loss {
+            NetLoss::Host(d_out, rows, acts) => self.host_gradients(&rows, &acts, &d_out),
+            NetLoss::Tensor(loss) => GradientsParams::from_grads(loss.backward(), &self.net),
+        }
     }
 
     /// The MLP's backward pass from `d_out` on host memory, as Burn gradients.
@@ -375,59 +392,59 @@ impl Agent {
         }
     }
 
-    /// Every network's loss at the snapshot's parameters and its gradient, in
-    /// [`Agent::all`] order (None where the batch is empty). Fails on a non-finite loss,
-    /// naming the network.
-    pub fn gradients(
-        &mut self,
-        snapshot: Snapshot,
-        targets: &AgentTargets,
-    ) -> Result<Vec<Option<(f32, GradientsParams)>>> {
-        let kept = snapshot.kept.as_ref();
+    /// Every network's loss at the snapshot's parameters, in [`Agent::all`] order (None
+    /// where the batch is empty). Fails on the first non-finite loss, naming the network.
+    fn losses(&self, snapshot: Snapshot, targets: &AgentTargets) -> Result<Vec<Option<(f32, NetLoss)>>> {
+        let n_nets = targets.policy.len() + targets.value.len() + targets.z.len();
+        // The kept outputs in `all` order, moved out of the snapshot.
+        let mut kept: Box<dyn Iterator<Item = Option<Outputs>>> = match snapshot.kept {
+            Some(Kept { policy, value, z }) => Box::new(policy.into_iter().chain(value).chain(z).map(Some)),
+            None => Box::new(std::iter::repeat_with(|| None)),
+        };
         let groups = [
-            (
-                &mut self.policies,
-                &targets.policy,
-                &self.task_rows,
-                kept.map(|k| &k.policy),
-                WEIGHTED_NLL,
-            ),
-            (
-                &mut self.values,
-                &targets.value,
-                &self.task_rows,
-                kept.map(|k| &k.value),
-                SQUARED_ERROR,
-            ),
-            (
-                &mut self.z,
-                &targets.z,
-                &self.cell_rows,
-                kept.map(|k| &k.z),
-                WEIGHTED_NLL,
-            ),
+            (&self.policies, &targets.policy, &self.task_rows, WEIGHTED_NLL),
+            (&self.values, &targets.value, &self.task_rows, SQUARED_ERROR),
+            (&self.z, &targets.z, &self.cell_rows, WEIGHTED_NLL),
         ];
-        let mut out = Vec::new();
-        for (nets, targets, rows, kept, loss) in groups {
-            for (j, (trained, t)) in nets.iter_mut().zip(targets).enumerate() {
-                out.push(trained.gradient(t, rows, kept.map(|k| &k[j]), loss)?);
+        let mut out = Vec::with_capacity(n_nets);
+        for (nets, targets, rows, loss) in groups {
+            for (trained, t) in nets.iter().zip(targets) {
+                let outputs = kept.next().expect("one kept output per network");
+                out.push(trained.loss(t, rows, outputs, loss)?);
             }
         }
         Ok(out)
     }
 
+    /// Every network's loss at the snapshot's parameters and its gradient, in
+    /// [`Agent::all`] order (None where the batch is empty), without stepping. Fails on a
+    /// non-finite loss, naming the network.
+    pub fn gradients(
+        &mut self,
+        snapshot: Snapshot,
+        targets: &AgentTargets,
+    ) -> Result<Vec<Option<(f32, GradientsParams)>>> {
+        let losses = self.losses(snapshot, targets)?;
+        Ok(self
+            .all_mut()
+            .zip(losses)
+            .map(|(trained, loss)| loss.map(|(value, loss)| (value, trained.gradients(loss))))
+            .collect())
+    }
+
     /// One RMSProp step per network with a non-empty batch (spec §6 step 5; §9.4b: an empty
-    /// batch skips its network). Fails on a non-finite loss, naming the network, before any
-    /// network has stepped.
+    /// batch skips its network). Every loss is computed and checked first, so a non-finite
+    /// one fails the update, naming the network, before any network has stepped; then each
+    /// network's backward pass and step run back to back, while its parameters and gradients
+    /// are still in cache.
     pub fn update(&mut self, snapshot: Snapshot, targets: &AgentTargets) -> Result<UpdateLosses> {
-        // All gradients first: the snapshot (and on the graph pass, its references to the
-        // parameters) is gone before the optimizer updates the buffers in place.
-        let gradients = self.gradients(snapshot, targets)?;
+        let losses = self.losses(snapshot, targets)?;
         let mut report = UpdateLosses::default();
         let (np, nv) = (targets.policy.len(), targets.value.len());
-        for (idx, (trained, g)) in self.all_mut().zip(gradients).enumerate() {
-            let value = match g {
-                Some((value, grads)) => {
+        for (idx, (trained, loss)) in self.all_mut().zip(losses).enumerate() {
+            let value = match loss {
+                Some((value, loss)) => {
+                    let grads = trained.gradients(loss);
                     trained.step(grads);
                     value
                 }
