@@ -150,6 +150,8 @@ pub struct Agent {
     n_tasks: usize,
     n_cells: usize,
     compound: bool,
+    /// Updates since the last sweep of Burn's autodiff graph ([`sweep_autodiff_graph`]).
+    unswept: usize,
 }
 
 /// π_k(·|s), V_k(s) and raw Z_ij(share|s) on every free cell at the iteration's parameters,
@@ -225,12 +227,15 @@ pub struct UpdateLosses {
 /// Burn's autodiff frees the graph entries of dropped tensors only inside `backward()`. The
 /// host pass never calls it, yet every parameter it and the optimizer hand back is a fresh
 /// leaf, so without a sweep the entries pile up (measured: RSS 85 -> 173 MB over 300 map 2
-/// iterations). A backward pass of a one-element leaf runs the sweep, in microseconds.
+/// iterations). A backward pass of a one-element leaf runs the sweep; it walks every entry
+/// (0.18 ms on map 2 z), so it runs every [`SWEEP_EVERY`] updates.
 fn sweep_autodiff_graph(device: &Device) {
     if device.is_autodiff() {
         Tensor::<1>::zeros([1], device).require_grad().sum().backward();
     }
 }
+
+const SWEEP_EVERY: usize = 16;
 
 fn read(t: Tensor<2>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 network outputs")
@@ -302,6 +307,7 @@ impl Agent {
             n_tasks: n,
             n_cells: map.cells.len(),
             compound,
+            unswept: 0,
         }
     }
 
@@ -456,7 +462,11 @@ impl Agent {
                 _ => report.z.push(value),
             }
         }
-        sweep_autodiff_graph(&self.policies[0].net.layers[0].weight.device());
+        self.unswept += 1;
+        if self.unswept == SWEEP_EVERY {
+            sweep_autodiff_graph(&self.policies[0].net.layers[0].weight.device());
+            self.unswept = 0;
+        }
         Ok(report)
     }
 
