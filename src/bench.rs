@@ -98,9 +98,10 @@ pub fn measure(
     })
 }
 
-/// Floating-point operations of one iteration's network work on the fast path: a forward
-/// and a backward pass (about twice the forward's products) over every row of every network,
-/// the first layer a lookup. Counted as 2 flops per multiply-add.
+/// Floating-point operations of one full-batch step of every network on every row: a
+/// forward and a backward pass (about twice the forward's products), the first layer a
+/// lookup, 2 flops per multiply-add. The host pass runs the backward only on rows with
+/// samples, so where the rollouts visit few cells it does less than this.
 pub fn flop_floor(run: &Run) -> f64 {
     let mut flops = 0.0;
     for t in run.agent.all() {
@@ -131,7 +132,7 @@ pub fn run(
     mut progress: impl FnMut(&str),
 ) -> Result<String> {
     let mut s = String::from(
-        "| case | fast ms/it | snapshot | rollouts | loss | update | env steps/s | plain ms/it | plain/fast | floor GFLOP/it | floor ms at peak | fraction of floor |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | fast ms/it | snapshot | rollouts | loss | update | env steps/s | plain ms/it | plain/fast | floor GFLOP/it | floor ms at peak | floor / fast |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for case in cases {
         let name = format!("{} {} E={}", case.map, case.method, case.rollouts);
