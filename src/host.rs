@@ -25,10 +25,11 @@ pub fn configure(threads: usize) -> Result<(), String> {
         .map_err(|e| format!("--threads: {e}"))
 }
 
-/// Runs `f` compiled for AVX-512F where the CPU has it, for the baseline x86-64 otherwise
-/// (the crate is built portable; TF1 RMSProp's loop over map 2's 14 networks: 1.07 vs 1.4 ms). What
-/// `f` calls must be `#[inline(always)]` to be compiled with the feature. IEEE arithmetic
-/// either way: the same operations give the same bits.
+/// Runs `f` compiled for AVX-512F where the CPU has it, for the baseline x86-64 otherwise:
+/// the crate is built portable, and TF1 RMSProp's loop over map 2's 14 networks takes
+/// 1.07 ms with AVX-512 against 1.4 ms without. What `f` calls must be `#[inline(always)]`
+/// to be compiled with the feature. IEEE arithmetic either way: the same operations give
+/// the same bits.
 #[inline(always)]
 pub fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]

@@ -562,6 +562,10 @@ fn tensors_round_trip_through_the_lookup() {
     }
 }
 
+fn grad_of<const D: usize>(param: &Tensor<D>, grads: &burn::tensor::Gradients) -> Vec<f32> {
+    param.grad(grads).unwrap().into_data().try_to_vec().unwrap()
+}
+
 /// The host pass (forward with the lookup, backward written out) against Burn's autodiff of
 /// the dense one-hot product, for one to three hidden layers, one and two hot slots, repeated
 /// rows and rows with a zero output gradient; and the parameters come back as they went.
@@ -610,24 +614,8 @@ fn host_pass_equals_autodiff(device: Device) {
         let weights = Tensor::<2>::from_data(burn::tensor::TensorData::new(d_out.clone(), [n_rows, 3]), &device);
         let grads = (out * weights).sum().backward();
         for (l, (layer, host)) in net.layers.iter().zip(&host_grads).enumerate() {
-            let w: Vec<f32> = layer
-                .weight
-                .val()
-                .grad(&grads)
-                .unwrap()
-                .into_data()
-                .try_to_vec::<f32>()
-                .unwrap();
-            let b: Vec<f32> = layer
-                .bias
-                .as_ref()
-                .unwrap()
-                .val()
-                .grad(&grads)
-                .unwrap()
-                .into_data()
-                .try_to_vec::<f32>()
-                .unwrap();
+            let w = grad_of(&layer.weight.val(), &grads);
+            let b = grad_of(&layer.bias.as_ref().unwrap().val(), &grads);
             assert_same_gradient(&host.weight, &w, 1e-5, &format!("layer {l} weight"));
             assert_same_gradient(&host.bias, &b, 1e-5, &format!("layer {l} bias"));
         }
