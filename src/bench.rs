@@ -53,49 +53,100 @@ fn median(mut xs: Vec<f64>) -> f64 {
     xs[xs.len() / 2]
 }
 
-/// Runs `warmup` then `iterations` measured iterations of a case on one path.
+/// One path's run of a case and its measured iterations.
+struct Timed {
+    run: Run,
+    parts: Vec<Timing>,
+    totals_ms: Vec<f64>,
+    steps: u64,
+    secs: f64,
+}
+
+impl Timed {
+    /// A fresh run of `case` on one path, after `warmup` iterations.
+    fn new(case: &Case, maps: &Path, backend: Backend, fast: bool, warmup: usize) -> Result<Self> {
+        let config = TrainConfig {
+            map: maps.join(format!("{}.toml", case.map)),
+            method: case.method,
+            rollouts: case.rollouts,
+            iterations: usize::MAX,
+            backend,
+            fast,
+            ..TrainConfig::default()
+        };
+        let mut run = Run::new(config)?;
+        for _ in 0..warmup {
+            run.step()?;
+        }
+        Ok(Timed {
+            run,
+            parts: Vec::new(),
+            totals_ms: Vec::new(),
+            steps: 0,
+            secs: 0.0,
+        })
+    }
+
+    /// One measured iteration.
+    fn step(&mut self) -> Result<()> {
+        let (t, steps) = (Instant::now(), self.run.env_steps);
+        let log = self.run.step()?;
+        let secs = t.elapsed().as_secs_f64();
+        self.totals_ms.push(secs * 1e3);
+        self.parts.push(log.timing);
+        self.steps += self.run.env_steps - steps;
+        self.secs += secs;
+        Ok(())
+    }
+
+    fn measured(&self) -> Measured {
+        let med = |f: fn(&Timing) -> f64| median(self.parts.iter().map(|t| f(t) * 1e3).collect());
+        Measured {
+            timing: Timing {
+                snapshot: med(|t| t.snapshot),
+                rollouts: med(|t| t.rollouts),
+                loss: med(|t| t.loss),
+                update: med(|t| t.update),
+            },
+            total_ms: median(self.totals_ms.clone()),
+            steps_per_s: self.steps as f64 / self.secs,
+        }
+    }
+}
+
+/// One plain iteration per this many fast ones: the plain path is about ten times slower.
+const FAST_PER_PLAIN: usize = 4;
+
+/// `iterations` measured iterations of the fast path after `warmup`, and, with `plain`, a
+/// quarter as many (at least 3) of the plain path, interleaved so that a slow spell of the
+/// machine slows both paths alike and the ratio stays put.
 pub fn measure(
     case: &Case,
     maps: &Path,
     backend: Backend,
-    fast: bool,
     warmup: usize,
     iterations: usize,
-) -> Result<Measured> {
-    let config = TrainConfig {
-        map: maps.join(format!("{}.toml", case.map)),
-        method: case.method,
-        rollouts: case.rollouts,
-        iterations: warmup + iterations,
-        backend,
-        fast,
-        ..TrainConfig::default()
+    plain: bool,
+) -> Result<(Measured, Option<Measured>)> {
+    let mut fast = Timed::new(case, maps, backend, true, warmup)?;
+    let mut reference = match plain {
+        true => Some(Timed::new(case, maps, backend, false, warmup.min(2))?),
+        false => None,
     };
-    let mut run = Run::new(config)?;
-    for _ in 0..warmup {
-        run.step()?;
+    for i in 1..=iterations {
+        fast.step()?;
+        if let Some(p) = reference.as_mut()
+            && i % FAST_PER_PLAIN == 0
+        {
+            p.step()?;
+        }
     }
-    let (mut parts, mut totals) = (Vec::new(), Vec::new());
-    let steps0 = run.env_steps;
-    let start = Instant::now();
-    for _ in 0..iterations {
-        let t = Instant::now();
-        let log = run.step()?;
-        totals.push(t.elapsed().as_secs_f64() * 1e3);
-        parts.push(log.timing);
+    if let Some(p) = reference.as_mut() {
+        while p.parts.len() < 3 {
+            p.step()?;
+        }
     }
-    let elapsed = start.elapsed().as_secs_f64();
-    let med = |f: fn(&Timing) -> f64| median(parts.iter().map(|t| f(t) * 1e3).collect());
-    Ok(Measured {
-        timing: Timing {
-            snapshot: med(|t| t.snapshot),
-            rollouts: med(|t| t.rollouts),
-            loss: med(|t| t.loss),
-            update: med(|t| t.update),
-        },
-        total_ms: median(totals),
-        steps_per_s: (run.env_steps - steps0) as f64 / elapsed,
-    })
+    Ok((fast.measured(), reference.map(|p| p.measured())))
 }
 
 /// Floating-point operations of one full-batch step of every network on every row: a
@@ -137,21 +188,19 @@ pub fn run(
     for case in cases {
         let name = format!("{} {} E={}", case.map, case.method, case.rollouts);
         progress(&name);
-        let fast = measure(case, maps, backend, true, warmup, iterations)?;
+        let (fast, plain) = measure(case, maps, backend, warmup, iterations, plain)?;
         let floor = flop_floor(&Run::new(TrainConfig {
             map: maps.join(format!("{}.toml", case.map)),
             method: case.method,
             rollouts: case.rollouts,
             ..TrainConfig::default()
         })?);
-        let (plain_ms, ratio) = if plain {
-            let p = measure(case, maps, backend, false, warmup.min(2), iterations.div_ceil(4).max(3))?;
-            (
+        let (plain_ms, ratio) = match plain {
+            Some(p) => (
                 format!("{:.1}", p.total_ms),
                 format!("{:.1}x", p.total_ms / fast.total_ms),
-            )
-        } else {
-            ("-".into(), "-".into())
+            ),
+            None => ("-".into(), "-".into()),
         };
         let t = fast.timing;
         let floor_ms = floor / (GEMM_PEAK_GFLOPS * 1e9) * 1e3;
