@@ -89,7 +89,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Time the training iteration on fixed cases, fast path beside the plain reference.
+    /// Time the training iteration on fixed cases, fast path beside the plain reference (their
+    /// iterations interleaved, so both see the same machine).
     Bench {
         /// Measured iterations per case (after warm-up).
         #[arg(long, default_value_t = 20)]
