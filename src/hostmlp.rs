@@ -3,11 +3,12 @@
 //! flex backend uses into buffers of our own.
 //!
 //! Why: at these sizes (a few hundred rows, 256 wide) a Burn op costs about as much in
-//! allocation, zeroing, copies and graph bookkeeping as in arithmetic. Here bias and ReLU are
-//! fused into the products, nothing is allocated per op, and the backward pass runs only on
-//! the rows whose loss gradient is non-zero (cells no sample of the batch visited add exactly
-//! nothing). The math is Burn's `Linear`/`Relu` chain; tests compare the gradients with
-//! Burn's autodiff on the plain per-sample loss.
+//! allocation, zeroing, copies and graph bookkeeping as in arithmetic. Here each layer is
+//! one product into an uninitialised buffer and one pass for bias and ReLU, there is no
+//! graph, and the backward pass runs only on the rows whose loss gradient is non-zero (cells
+//! no sample of the batch visited add exactly nothing). The math is Burn's `Linear`/`Relu`
+//! chain; tests compare the gradients with Burn's autodiff of the dense product and with the
+//! plain per-sample loss.
 //!
 //! Layout: every matrix is row-major; a layer's weight is `[fan_in, fan_out]` (Burn's
 //! `Linear`), and `x·W + b` maps a row of width fan_in to one of width fan_out.
@@ -165,7 +166,7 @@ fn weight_row<'a>(layer: &Layer<'a>, input: usize) -> &'a [f32] {
 }
 
 /// The forward pass on every row of `rows`: the first layer is the sum of the active rows of
-/// its weight (a one-hot input times a matrix), the others are products with the bias fused.
+/// its weight (a one-hot input times a matrix), the others products; then bias and ReLU.
 pub fn forward(layers: &[Layer], rows: &OneHotRows) -> Activations {
     let n = rows.len();
     let last = layers.len() - 1;
