@@ -129,9 +129,10 @@ pub fn measure(
     plain: bool,
 ) -> Result<(Measured, Option<Measured>)> {
     let mut fast = Timed::new(case, maps, backend, true, warmup)?;
-    let mut reference = match plain {
-        true => Some(Timed::new(case, maps, backend, false, warmup.min(2))?),
-        false => None,
+    let mut reference = if plain {
+        Some(Timed::new(case, maps, backend, false, warmup.min(2))?)
+    } else {
+        None
     };
     for i in 1..=iterations {
         fast.step()?;

@@ -453,13 +453,22 @@ fn fast_equals_plain(backend: Backend) {
                 pt.push_return(row, r);
             }
         }
+        // Each pass's snapshot tables (π, V, Z(share), flattened) and gradients.
         let mut gradients = |pass: Pass, targets: &AgentTargets| {
             let snapshot = agent.snapshot(pass).unwrap();
-            agent.gradients(snapshot, targets).unwrap()
+            let tables: Vec<f32> = (snapshot.pi.iter().flatten().flatten())
+                .chain(snapshot.v.iter().flatten())
+                .chain(snapshot.z_share.iter().flatten())
+                .copied()
+                .collect();
+            (tables, agent.gradients(snapshot, targets).unwrap())
         };
-        let plain = gradients(Pass::Plain, &plain_targets);
-        let host = gradients(Pass::Host, &fast_targets);
-        let graph = gradients(Pass::Graph, &fast_targets);
+        let (plain_tables, plain) = gradients(Pass::Plain, &plain_targets);
+        let (host_tables, host) = gradients(Pass::Host, &fast_targets);
+        let (graph_tables, graph) = gradients(Pass::Graph, &fast_targets);
+        for (pass, tables) in [("host", &host_tables), ("graph", &graph_tables)] {
+            assert_same_gradient(tables, &plain_tables, 1e-5, &format!("{method} {pass} snapshot tables"));
+        }
         let names: Vec<String> = agent.all().map(|t| t.name.clone()).collect();
         for (pass, fast) in [("host", host), ("graph", graph)] {
             for (((trained, name), f), p) in agent.all().zip(&names).zip(&fast).zip(&plain) {
