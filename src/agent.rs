@@ -1,6 +1,7 @@
 //! The networks of a run with their optimizers, the iteration's snapshot of them, and their
 //! one full-batch update per iteration.
 
+use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::activation::softmax;
 use burn::tensor::{DType, Device, Tensor, TensorData};
@@ -150,8 +151,6 @@ pub struct Agent {
     n_tasks: usize,
     n_cells: usize,
     compound: bool,
-    /// Updates since the last sweep of Burn's autodiff graph ([`sweep_autodiff_graph`]).
-    unswept: usize,
 }
 
 /// π_k(·|s), V_k(s) and raw Z_ij(share|s) on every free cell at the iteration's parameters,
@@ -224,19 +223,6 @@ pub struct UpdateLosses {
     pub z: Vec<f32>,
 }
 
-/// Burn's autodiff frees the graph entries of dropped tensors only inside `backward()`. The
-/// host pass never calls it, yet every parameter it and the optimizer hand back is a fresh
-/// leaf, so without a sweep the entries pile up (measured: RSS 85 -> 173 MB over 300 map 2
-/// iterations). A backward pass of a one-element leaf runs the sweep; it walks every entry
-/// (0.18 ms on map 2 z), so it runs every [`SWEEP_EVERY`] updates.
-fn sweep_autodiff_graph(device: &Device) {
-    if device.is_autodiff() {
-        Tensor::<1>::zeros([1], device).require_grad().sum().backward();
-    }
-}
-
-const SWEEP_EVERY: usize = 16;
-
 fn read(t: Tensor<2>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 network outputs")
 }
@@ -307,7 +293,6 @@ impl Agent {
             n_tasks: n,
             n_cells: map.cells.len(),
             compound,
-            unswept: 0,
         }
     }
 
@@ -340,9 +325,24 @@ impl Agent {
         }
     }
 
+    /// Whether the parameters are tracked by Burn's autodiff. The plain and graph passes
+    /// need it for their backward pass; the host pass writes its own, and untracked
+    /// parameters spare it a graph registration for every parameter it and the optimizer
+    /// hand back, which Burn frees only inside a `backward()` the host pass never calls
+    /// (measured on map 2 z E=24: 0.5 ms/it, and RSS grew 85 -> 173 MB over 300 iterations
+    /// until swept). Switching costs one pass over the parameters, only when the pass changes.
+    fn track_gradients(&mut self, tracked: bool) {
+        for t in self.all_mut() {
+            if t.net.layers[0].weight.is_require_grad() != tracked {
+                t.net = t.net.take().set_require_grad(tracked);
+            }
+        }
+    }
+
     /// Evaluates every network on all its rows (spec §6 step 1). The fast passes keep the
     /// outputs for [`Agent::update`] with the per-row layout.
     pub fn snapshot(&mut self, pass: Pass) -> Result<Snapshot> {
+        self.track_gradients(pass != Pass::Host);
         let (task_rows, cell_rows) = (&self.task_rows, &self.cell_rows);
         let outputs_of = |nets: &mut [Trained], rows| -> Vec<Outputs> {
             nets.iter_mut().map(|t| Outputs::of(&mut t.net, rows, pass)).collect()
@@ -461,11 +461,6 @@ impl Agent {
                 i if i < np + nv => report.value.push(value),
                 _ => report.z.push(value),
             }
-        }
-        self.unswept += 1;
-        if self.unswept == SWEEP_EVERY {
-            sweep_autodiff_graph(&self.policies[0].net.layers[0].weight.device());
-            self.unswept = 0;
         }
         Ok(report)
     }
