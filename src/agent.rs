@@ -44,22 +44,30 @@ impl Trained {
         &self,
         t: &Targets,
         rows: &OneHotRows,
-        kept: Option<Outputs>,
+        kept: Option<Evaluated>,
         loss: Loss,
     ) -> Result<Option<(f32, NetLoss)>> {
         if t.is_empty() {
             return Ok(None);
         }
         let (value, net_loss) = match (t.layout(), kept) {
-            (Layout::PerRow, Some(Outputs::Host(rows, acts))) => {
-                let (value, d_out) = (loss.host)(acts.output(), t);
-                (value, NetLoss::Host(d_out, rows, acts))
+            (Layout::PerRow, Some(kept)) => {
+                let t = t.on_rows(&kept.rows);
+                match kept.outputs {
+                    Outputs::Host(rows, acts) => {
+                        let (value, d_out) = (loss.host)(acts.output(), &t);
+                        (value, NetLoss::Host(d_out, rows, acts))
+                    }
+                    Outputs::Tensor(out) => {
+                        let loss = (loss.tensor)(out, &t);
+                        (loss.clone().into_scalar(), NetLoss::Tensor(loss))
+                    }
+                }
             }
-            (layout, kept) => {
-                let outputs = match (layout, kept) {
-                    (Layout::PerRow, Some(Outputs::Tensor(out))) => out,
-                    (Layout::PerRow, _) => self.net.forward(rows, FirstLayer::Lookup),
-                    (Layout::PerSample, _) => self.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
+            (layout, _) => {
+                let outputs = match layout {
+                    Layout::PerRow => self.net.forward(rows, FirstLayer::Lookup),
+                    Layout::PerSample => self.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
                 };
                 let loss = (loss.tensor)(outputs, t);
                 (loss.clone().into_scalar(), NetLoss::Tensor(loss))
@@ -153,14 +161,25 @@ pub struct Agent {
     compound: bool,
 }
 
-/// π_k(·|s), V_k(s) and raw Z_ij(share|s) on every free cell at the iteration's parameters,
-/// and, on the fast path, the network outputs they came from, so the loss reuses this
-/// forward pass.
+/// The networks at the iteration's parameters (spec §6 step 1): π_k(·|s) on every free cell
+/// for the rollouts ([`Agent::snapshot`]); then V_k(s) on the cells task k's episodes
+/// visited ([`Agent::evaluate_values`]) and raw Z_ij(share|s) on the cells its sharing
+/// decisions and samples need ([`Agent::evaluate_shares`]): evaluating V and Z only where
+/// the iteration reads them is the same math with fewer rows. Tables hold NaN at cells not
+/// evaluated. On the fast passes the outputs are kept, so the loss reuses these forward
+/// passes.
 pub struct Snapshot {
     pub pi: Vec<Vec<[f32; N_ACTIONS]>>,
     pub v: Vec<Vec<f32>>,
     pub z_share: Vec<Vec<f32>>,
-    kept: Option<Kept>,
+    pass: Pass,
+    kept: Kept,
+}
+
+/// One network's outputs on some of its rows (ascending row indices), kept by a fast pass.
+struct Evaluated {
+    rows: Vec<usize>,
+    outputs: Outputs,
 }
 
 /// One network's outputs on all its rows, as a pass made them.
@@ -201,11 +220,13 @@ impl Outputs {
     }
 }
 
-/// Every network's outputs, kept by a fast pass for the update.
+/// Every network's outputs, kept by a fast pass for the update (empty on the plain pass,
+/// whose losses run their own forward pass per sample).
+#[derive(Default)]
 struct Kept {
-    policy: Vec<Outputs>,
-    value: Vec<Outputs>,
-    z: Vec<Outputs>,
+    policy: Vec<Evaluated>,
+    value: Vec<Evaluated>,
+    z: Vec<Evaluated>,
 }
 
 /// The loss targets of every network for one iteration.
@@ -225,6 +246,44 @@ pub struct UpdateLosses {
 
 fn read(t: Tensor<2>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 network outputs")
+}
+
+/// Evaluates each network `nets[i]` on the rows `rows_of[i]` (ascending) of `all_rows` by
+/// `pass`: its outputs there, softmax'd with `probs`, with the rows and outputs they came
+/// from. Fails on non-finite outputs, naming the network.
+fn evaluate(
+    nets: &mut [Trained],
+    all_rows: &OneHotRows,
+    rows_of: Vec<Vec<usize>>,
+    pass: Pass,
+    probs: bool,
+) -> Result<(Vec<Vec<f32>>, Vec<Evaluated>)> {
+    let mut out = Vec::with_capacity(nets.len());
+    let mut kept = Vec::new();
+    for (trained, rows) in nets.iter_mut().zip(rows_of) {
+        let input = if rows.len() == all_rows.len() {
+            all_rows.clone()
+        } else {
+            all_rows.select(&rows)
+        };
+        let outputs = Outputs::of(&mut trained.net, &input, pass);
+        let values = if probs { outputs.probs() } else { outputs.raw() };
+        if values.iter().any(|x| !x.is_finite()) {
+            return Err(Error::Numerical(format!(
+                "network {} outputs NaN or infinity at the iteration's snapshot",
+                trained.name
+            )));
+        }
+        out.push(values);
+        kept.push(Evaluated { rows, outputs });
+    }
+    Ok((out, kept))
+}
+
+/// What `pass` keeps of its evaluations for the update: the fast passes' outputs; nothing
+/// on the plain pass, whose losses run a forward pass per sample.
+fn kept_by(pass: Pass, evaluated: Vec<Evaluated>) -> Vec<Evaluated> {
+    if pass == Pass::Plain { Vec::new() } else { evaluated }
 }
 
 impl Agent {
@@ -339,49 +398,75 @@ impl Agent {
         }
     }
 
-    /// Evaluates every network on all its rows (spec §6 step 1). The fast passes keep the
-    /// outputs for [`Agent::update`] with the per-row layout.
+    /// π_k on every free cell (spec §6 step 1: the rollouts may go anywhere). V and Z come
+    /// after the rollouts, where they are read ([`Agent::evaluate_values`],
+    /// [`Agent::evaluate_shares`]).
     pub fn snapshot(&mut self, pass: Pass) -> Result<Snapshot> {
         self.track_gradients(pass != Pass::Host);
-        let (task_rows, cell_rows) = (&self.task_rows, &self.cell_rows);
-        let outputs_of = |nets: &mut [Trained], rows| -> Vec<Outputs> {
-            nets.iter_mut().map(|t| Outputs::of(&mut t.net, rows, pass)).collect()
-        };
-        let policy = outputs_of(&mut self.policies, task_rows);
-        let value = outputs_of(&mut self.values, task_rows);
-        let z = outputs_of(&mut self.z, cell_rows);
-
+        let every_row = vec![(0..self.task_rows.len()).collect(); self.policies.len()];
+        let (probs, policy) = evaluate(&mut self.policies, &self.task_rows, every_row, pass, true)?;
         let (f, n) = (self.n_cells, self.n_tasks);
         let mut pi = vec![vec![[0.0; N_ACTIONS]; f]; n];
-        let mut v = vec![vec![0.0; f]; n];
-        let policy_probs: Vec<Vec<f32>> = policy.iter().map(Outputs::probs).collect();
-        let value_out: Vec<Vec<f32>> = value.iter().map(Outputs::raw).collect();
-        for k in 0..n {
-            let net = self.net_of(k);
-            for c in 0..f {
+        for (k, pi_k) in pi.iter_mut().enumerate() {
+            for (c, p) in pi_k.iter_mut().enumerate() {
                 let row = self.row(k, c);
-                pi[k][c].copy_from_slice(&policy_probs[net][row * N_ACTIONS..(row + 1) * N_ACTIONS]);
-                v[k][c] = value_out[net][row];
+                p.copy_from_slice(&probs[self.net_of(k)][row * N_ACTIONS..(row + 1) * N_ACTIONS]);
             }
         }
-        let z_share: Vec<Vec<f32>> = z
-            .iter()
-            .map(|k| k.probs().chunks(2).map(|p| p[SHARE]).collect())
-            .collect();
-        // Name the first network whose outputs are not finite (in `all` order).
-        let outputs_read = policy_probs.iter().chain(&value_out).chain(&z_share);
-        if let Some((t, _)) = self
-            .all()
-            .zip(outputs_read)
-            .find(|(_, out)| out.iter().any(|x| !x.is_finite()))
-        {
-            return Err(Error::Numerical(format!(
-                "network {} outputs NaN or infinity at the iteration's snapshot",
-                t.name
-            )));
+        Ok(Snapshot {
+            pi,
+            v: vec![vec![f32::NAN; f]; n],
+            z_share: vec![vec![f32::NAN; f]; self.z.len()],
+            pass,
+            kept: Kept {
+                policy: kept_by(pass, policy),
+                ..Kept::default()
+            },
+        })
+    }
+
+    /// V_k at the snapshot's parameters on the cells `cells[k]` of each task k (its
+    /// episodes' states: the returns and advantages of spec §6 step 3 read V there only).
+    pub fn evaluate_values(&mut self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
+        let mut rows_of = vec![Vec::new(); self.values.len()];
+        for (k, cells) in cells.iter().enumerate() {
+            rows_of[self.net_of(k)].extend(cells.iter().map(|&c| self.row(k, c)));
         }
-        let kept = (pass != Pass::Plain).then_some(Kept { policy, value, z });
-        Ok(Snapshot { pi, v, z_share, kept })
+        for rows in &mut rows_of {
+            rows.sort_unstable();
+            rows.dedup();
+        }
+        let (out, kept) = evaluate(&mut self.values, &self.task_rows, rows_of, snapshot.pass, false)?;
+        for (net, (values, kept)) in out.iter().zip(&kept).enumerate() {
+            for (&row, &v) in kept.rows.iter().zip(values) {
+                let (task, cell) = self.task_cell(net, row);
+                snapshot.v[task][cell] = v;
+            }
+        }
+        snapshot.kept.value = kept_by(snapshot.pass, kept);
+        Ok(())
+    }
+
+    /// Raw Z_ij(share|s) at the snapshot's parameters on the cells `cells[p]` of each pair p
+    /// (in [`pairs`] order; [`crate::zlearn::z_cells`] says where an iteration reads them).
+    pub fn evaluate_shares(&mut self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
+        let (out, kept) = evaluate(&mut self.z, &self.cell_rows, cells.to_vec(), snapshot.pass, true)?;
+        for ((table, probs), kept) in snapshot.z_share.iter_mut().zip(&out).zip(&kept) {
+            for (&cell, p) in kept.rows.iter().zip(probs.chunks_exact(2)) {
+                table[cell] = p[SHARE];
+            }
+        }
+        snapshot.kept.z = kept_by(snapshot.pass, kept);
+        Ok(())
+    }
+
+    /// The (task, cell) of input row `row` of π/V network `net`.
+    fn task_cell(&self, net: usize, row: usize) -> (usize, usize) {
+        if self.compound {
+            (row / self.n_cells, row % self.n_cells)
+        } else {
+            (net, row)
+        }
     }
 
     /// Fresh, empty targets for every network.
@@ -402,21 +487,18 @@ impl Agent {
     /// where the batch is empty). Fails on the first non-finite loss, naming the network.
     fn losses(&self, snapshot: Snapshot, targets: &AgentTargets) -> Result<Vec<Option<(f32, NetLoss)>>> {
         let n_nets = targets.policy.len() + targets.value.len() + targets.z.len();
-        // The kept outputs in `all` order, moved out of the snapshot.
-        let mut kept: Box<dyn Iterator<Item = Option<Outputs>>> = match snapshot.kept {
-            Some(Kept { policy, value, z }) => Box::new(policy.into_iter().chain(value).chain(z).map(Some)),
-            None => Box::new(std::iter::repeat_with(|| None)),
-        };
+        let Kept { policy, value, z } = snapshot.kept;
         let groups = [
-            (&self.policies, &targets.policy, &self.task_rows, WEIGHTED_NLL),
-            (&self.values, &targets.value, &self.task_rows, SQUARED_ERROR),
-            (&self.z, &targets.z, &self.cell_rows, WEIGHTED_NLL),
+            (&self.policies, &targets.policy, &self.task_rows, WEIGHTED_NLL, policy),
+            (&self.values, &targets.value, &self.task_rows, SQUARED_ERROR, value),
+            (&self.z, &targets.z, &self.cell_rows, WEIGHTED_NLL, z),
         ];
         let mut out = Vec::with_capacity(n_nets);
-        for (nets, targets, rows, loss) in groups {
+        for (nets, targets, rows, loss, kept) in groups {
+            // A network without kept outputs (the plain pass) runs its own forward pass.
+            let mut kept = kept.into_iter().map(Some).chain(std::iter::repeat_with(|| None));
             for (trained, t) in nets.iter().zip(targets) {
-                let outputs = kept.next().expect("one kept output per network");
-                out.push(trained.loss(t, rows, outputs, loss)?);
+                out.push(trained.loss(t, rows, kept.next().flatten(), loss)?);
             }
         }
         Ok(out)

@@ -195,6 +195,7 @@ impl TrainConfig {
             variant: self.variant,
             z_advantage: self.z_advantage,
             layout: if self.fast { Layout::PerRow } else { Layout::PerSample },
+            zmap_every: self.zmap_every,
         }
     }
 }

@@ -7,6 +7,8 @@
 //! where Burn's dozen small ops per loss cost more than the arithmetic). Tests hold the two
 //! to the same values and gradients.
 
+use std::borrow::Cow;
+
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Tensor, TensorData};
 
@@ -86,6 +88,32 @@ impl Targets {
     /// Input rows of the samples (PerSample layout).
     pub fn rows(&self) -> &[usize] {
         &self.rows
+    }
+
+    /// These per-row targets on the rows `rows` only (ascending): row r of the result is row
+    /// `rows[r]`. Rows left out carry no sample, so the loss and its gradient are the same.
+    pub fn on_rows(&self, rows: &[usize]) -> Cow<'_, Targets> {
+        let w = self.width;
+        let n = self.per_row().len() / w;
+        debug_assert!(rows.windows(2).all(|p| p[0] < p[1]), "on_rows: rows ascending");
+        if rows.len() == n {
+            return Cow::Borrowed(self);
+        }
+        let mut kept = vec![false; n];
+        let mut values = Vec::with_capacity(rows.len() * w);
+        for &r in rows {
+            kept[r] = true;
+            values.extend_from_slice(&self.values[r * w..(r + 1) * w]);
+        }
+        assert!(
+            (0..n).all(|r| kept[r] || self.values[r * w..(r + 1) * w].iter().all(|&v| v == 0.0)),
+            "on_rows: a row with samples was left out"
+        );
+        Cow::Owned(Targets {
+            values,
+            rows: Vec::new(),
+            ..*self
+        })
     }
 
     /// The per-row sums, `[rows, width]` (PerRow layout).

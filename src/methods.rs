@@ -10,9 +10,11 @@ use crate::agent::{Agent, AgentTargets, Pass, UpdateLosses};
 use crate::env::{DistanceField, Map, Oracle, StartSchedule};
 use crate::error::{Error, Result};
 use crate::losses::Layout;
-use crate::rollout::{ActionStats, EpisodeStats, Sample, returns_and_advantages, run_episode, sample_action};
+use crate::rollout::{
+    ActionStats, Episode, EpisodeStats, Sample, returns_and_advantages, run_episode, sample_action, visited_cells,
+};
 use crate::sharing::{SharedBatches, Variant, build_batches};
-use crate::zlearn::{ZAdvantage, ZShare, z_samples};
+use crate::zlearn::{ZAdvantage, ZShare, z_cells, z_samples};
 
 /// The methods, as named on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
@@ -59,6 +61,7 @@ pub struct IterationParams {
     pub variant: Variant,
     pub z_advantage: ZAdvantage,
     pub layout: Layout,
+    pub zmap_every: usize,
 }
 
 /// What a run holds fixed: the world and its ground truth.
@@ -92,7 +95,8 @@ pub struct Timing {
 pub struct IterationLog {
     pub tasks: Vec<TaskLog>,
     pub losses: UpdateLosses,
-    /// Raw Z(share|s) per pair and cell at this iteration's snapshot (Z-sharing only).
+    /// Raw Z(share|s) per pair and cell at this iteration's snapshot, at the iterations that
+    /// record Z maps (Z-sharing only; empty otherwise).
     pub z_share: Vec<Vec<f32>>,
     pub timing: Timing,
 }
@@ -114,8 +118,18 @@ pub fn iterate<R: Rng>(
 ) -> Result<IterationLog> {
     let n = world.map.n_tasks();
     let n_cells = world.map.cells.len();
-    let t0 = Instant::now();
-    // Step 1: the snapshot (π_old, V, Z) on every free cell.
+    // Z maps are recorded at the first iteration and every `zmap_every`-th: Z is then
+    // evaluated on every cell.
+    let zmap = method == Method::Z && (iteration == 1 || iteration.is_multiple_of(params.zmap_every));
+    // Time per part: the networks' evaluations (π, V, Z) count as the snapshot.
+    let mut timing = Timing::default();
+    let mut clock = Instant::now();
+    let mut lap = |part: &mut f64| {
+        let now = Instant::now();
+        *part += (now - clock).as_secs_f64();
+        clock = now;
+    };
+    // Step 1: the snapshot π_old on every free cell.
     let at_iteration = |e| match e {
         Error::Numerical(m) => Error::Numerical(format!("iteration {iteration}: {m}")),
         e => e,
@@ -124,20 +138,30 @@ pub fn iterate<R: Rng>(
         Layout::PerRow => agent.fast_pass(),
         Layout::PerSample => Pass::Plain,
     };
-    let snapshot = agent.snapshot(pass).map_err(at_iteration)?;
-    let t1 = Instant::now();
+    let mut snapshot = agent.snapshot(pass).map_err(at_iteration)?;
+    lap(&mut timing.snapshot);
 
-    // Steps 2-3: E episodes per task from the shared starts, then R_t and A_t.
+    // Step 2: E episodes per task from the shared starts.
     let starts = world.starts.starts(iteration, params.rollouts);
+    let episodes: Vec<Vec<Episode>> = (0..n)
+        .map(|k| {
+            let pi = &snapshot.pi[k];
+            starts
+                .iter()
+                .map(|&s| run_episode(world.map, k, s, |c| sample_action(&pi[c], rng.actions)))
+                .collect()
+        })
+        .collect();
+    lap(&mut timing.rollouts);
+
+    // Step 3: V where the episodes went, then R_t and A_t.
+    let visited: Vec<Vec<usize>> = episodes.iter().map(|eps| visited_cells(eps, n_cells)).collect();
+    agent.evaluate_values(&mut snapshot, &visited).map_err(at_iteration)?;
+    lap(&mut timing.snapshot);
     let mut samples: Vec<Vec<Sample>> = vec![Vec::new(); n];
     let mut tasks = Vec::with_capacity(n);
-    for (k, task_samples) in samples.iter_mut().enumerate() {
-        let pi = &snapshot.pi[k];
-        let episodes: Vec<_> = starts
-            .iter()
-            .map(|&s| run_episode(world.map, k, s, |c| sample_action(&pi[c], rng.actions)))
-            .collect();
-        for ep in &episodes {
+    for (k, (task_samples, episodes)) in samples.iter_mut().zip(&episodes).enumerate() {
+        for ep in episodes {
             let (ret, adv) = returns_and_advantages(ep, &snapshot.v[k], params.gamma, params.lambda);
             for t in 0..ep.len() {
                 task_samples.push(Sample {
@@ -149,11 +173,11 @@ pub fn iterate<R: Rng>(
             }
         }
         tasks.push(TaskLog {
-            stats: EpisodeStats::of(&episodes, &world.fields[k]),
+            stats: EpisodeStats::of(episodes, &world.fields[k]),
             ..Default::default()
         });
     }
-    let t2 = Instant::now();
+    lap(&mut timing.rollouts);
 
     // Step 4/5: the method's batches.
     let mut targets: AgentTargets = agent.targets(params.layout);
@@ -182,6 +206,10 @@ pub fn iterate<R: Rng>(
             fill_shared(&mut targets, &mut tasks, b);
         }
         (Method::Z, Some(stats)) => {
+            lap(&mut timing.loss);
+            let cells = z_cells(stats, n_cells, n, params.variant, zmap);
+            agent.evaluate_shares(&mut snapshot, &cells).map_err(at_iteration)?;
+            lap(&mut timing.snapshot);
             let zshare = ZShare::new(n, &snapshot.z_share, params.z_c);
             let b = build_batches(
                 &samples,
@@ -214,25 +242,15 @@ pub fn iterate<R: Rng>(
             }
         }
     }
-    let t3 = Instant::now();
-    let z_share = if method == Method::Z {
-        snapshot.z_share.clone()
-    } else {
-        Vec::new()
-    };
+    lap(&mut timing.loss);
+    let z_share = if zmap { snapshot.z_share.clone() } else { Vec::new() };
     let losses = agent.update(snapshot, &targets).map_err(at_iteration)?;
-    let t4 = Instant::now();
-    let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
+    lap(&mut timing.update);
     Ok(IterationLog {
         tasks,
         losses,
         z_share,
-        timing: Timing {
-            snapshot: secs(t0, t1),
-            rollouts: secs(t1, t2),
-            loss: secs(t2, t3),
-            update: secs(t3, t4),
-        },
+        timing,
     })
 }
 

@@ -70,6 +70,18 @@ pub fn run_episode(map: &Map, task: usize, start: usize, mut choose: impl FnMut(
     ep
 }
 
+/// The cells `episodes` were in, ascending (their states, the last ones included: a
+/// truncated episode's return bootstraps from V there).
+pub fn visited_cells(episodes: &[Episode], n_cells: usize) -> Vec<usize> {
+    let mut seen = vec![false; n_cells];
+    for ep in episodes {
+        for &c in &ep.states {
+            seen[c] = true;
+        }
+    }
+    (0..n_cells).filter(|&c| seen[c]).collect()
+}
+
 /// Value targets R_t and GAE advantages A_t of one episode (spec §6 step 3):
 /// `v_end = 0` at the goal, `V(s_n)` at truncation; `R_t = r_t + γ R_{t+1}`, `R_n = v_end`;
 /// `δ_t = r_t + γ V(s_{t+1}) − V(s_t)` with `V(s_n) := v_end`; `A_t = δ_t + γλ A_{t+1}`.

@@ -181,7 +181,7 @@ impl Run {
             )
             .expect("writing to a String");
         }
-        if !log.z_share.is_empty() && (it == 1 || it.is_multiple_of(self.config.zmap_every)) {
+        if !log.z_share.is_empty() {
             for ((i, j), row) in pairs(self.map.n_tasks()).into_iter().zip(&log.z_share) {
                 for (p, z) in self.map.cells.iter().zip(row) {
                     writeln!(self.zmaps, "{it},{i},{j},{},{},{z}", p.x, p.y).expect("writing to a String");

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::N_ACTIONS;
 use crate::rollout::ActionStats;
+use crate::sharing::Variant;
 
 /// The unordered task pairs i < j, in the order of the Z networks.
 pub fn pairs(n_tasks: usize) -> Vec<(usize, usize)> {
@@ -42,7 +43,12 @@ impl ZShare {
         }
         let p = raw_share
             .iter()
-            .map(|row| row.iter().map(|&z| (z - z_c).max(0.0)).collect())
+            // NaN (Z not evaluated at the cell) stays NaN, for `p_share` to catch.
+            .map(|row| {
+                row.iter()
+                    .map(|&z| if z.is_nan() { z } else { (z - z_c).max(0.0) })
+                    .collect()
+            })
             .collect();
         ZShare { n_tasks, p, pair_of }
     }
@@ -51,9 +57,40 @@ impl ZShare {
         if i == j {
             1.0
         } else {
-            self.p[self.pair_of[i * self.n_tasks + j]][cell]
+            let p = self.p[self.pair_of[i * self.n_tasks + j]][cell];
+            assert!(!p.is_nan(), "Z_{i}{j} was not evaluated at cell {cell}");
+            p
         }
     }
+}
+
+/// The cells at which an iteration reads each pair's Z_ij (in [`pairs`] order), ascending:
+/// its samples (eqs. 6-10) lie where task i or j took an action, and so do the share
+/// decisions for them and, under c09, the mixture weights W_i (eq. 4 sums over the tasks that
+/// took the action at s); under HEAD the mixture at a state any task visited weighs every
+/// pair. With `every_cell` (iterations that record Z maps), all free cells.
+pub fn z_cells(
+    stats: &ActionStats,
+    n_cells: usize,
+    n_tasks: usize,
+    variant: Variant,
+    every_cell: bool,
+) -> Vec<Vec<usize>> {
+    let any_task = |c| (0..n_tasks).any(|k| stats.visited(c, k));
+    pairs(n_tasks)
+        .into_iter()
+        .map(|(i, j)| {
+            (0..n_cells)
+                .filter(|&c| {
+                    every_cell
+                        || match variant {
+                            Variant::C09 => stats.visited(c, i) || stats.visited(c, j),
+                            Variant::Head => any_task(c),
+                        }
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Class indices of Z's output (spec §5): 0 = non-share, 1 = share.

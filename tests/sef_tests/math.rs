@@ -11,12 +11,12 @@ use rand_chacha::ChaCha8Rng;
 use super::common::grid;
 use sef::agent::{Agent, AgentTargets, Pass};
 use sef::env::Oracle;
-use sef::losses::Layout;
+use sef::losses::{Layout, Targets, WEIGHTED_NLL};
 use sef::nets::{FirstLayer, MlpConfig, OneHotRows};
 use sef::optim::Tf1RmsProp;
-use sef::rollout::{ActionStats, Episode, Sample, returns_and_advantages};
+use sef::rollout::{ActionStats, Episode, Sample, returns_and_advantages, visited_cells};
 use sef::sharing::{ShareDecisions, Variant, build_batches, keeps_gradient, mixture};
-use sef::zlearn::{NON_SHARE, SHARE, ZAdvantage, ZSample, ZShare, z_samples};
+use sef::zlearn::{NON_SHARE, SHARE, ZAdvantage, ZSample, ZShare, pairs, z_cells, z_samples};
 use sef::{Backend, Method, Run, TrainConfig};
 
 fn close(a: f32, b: f32, tol: f32) -> bool {
@@ -172,6 +172,105 @@ fn oracle_and_z_share_decisions() {
     // Bernoulli draws follow P_share.
     let hits = (0..20000).filter(|_| z.decide(0, 0, 1, &mut rng)).count() as f32 / 20000.0;
     assert!((hits - 0.2).abs() < 0.01, "{hits}");
+}
+
+#[test]
+fn z_and_v_are_evaluated_wherever_an_iteration_reads_them() {
+    // Random batches of three tasks on six cells: the share decisions, mixtures (both
+    // variants) and Z samples read Z only on `z_cells`; a table NaN elsewhere would panic.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (n_tasks, n_cells) = (3, 6);
+    for round in 0..50 {
+        let samples: Vec<Vec<Sample>> = (0..n_tasks)
+            .map(|_| {
+                (0..rng.random_range(0..6))
+                    .map(|_| Sample {
+                        cell: rng.random_range(0..n_cells),
+                        action: rng.random_range(0..8),
+                        ret: 0.0,
+                        adv: rng.random_range(-1.0..1.0),
+                    })
+                    .collect()
+            })
+            .collect();
+        let stats = ActionStats::new(n_cells, &samples);
+        let pi = vec![vec![[0.125f32; 8]; n_cells]; n_tasks];
+        for variant in [Variant::C09, Variant::Head] {
+            let cells = z_cells(&stats, n_cells, n_tasks, variant, false);
+            let mut table = vec![vec![f32::NAN; n_cells]; cells.len()];
+            for (t, cells) in table.iter_mut().zip(&cells) {
+                for &c in cells {
+                    t[c] = 0.7;
+                }
+            }
+            let z = ZShare::new(n_tasks, &table, 0.3);
+            build_batches(&samples, &pi, &z, &stats, variant, 0.2, &mut rng);
+            for (zs, cells) in z_samples(&stats, n_cells, n_tasks, ZAdvantage::Sum, 0.001)
+                .iter()
+                .zip(&cells)
+            {
+                assert!(
+                    zs.iter().all(|s| cells.contains(&s.cell)),
+                    "round {round}: Z sample outside"
+                );
+            }
+            // C09 reads Z_ij where i or j took an action; HEAD wherever any task did.
+            let visited = |c: usize, k: usize| samples[k].iter().any(|s| s.cell == c);
+            for (cells, (i, j)) in cells.iter().zip(pairs(n_tasks)) {
+                let want: Vec<usize> = (0..n_cells)
+                    .filter(|&c| match variant {
+                        Variant::C09 => visited(c, i) || visited(c, j),
+                        Variant::Head => (0..n_tasks).any(|k| visited(c, k)),
+                    })
+                    .collect();
+                assert_eq!(cells, &want, "round {round} {variant:?}");
+            }
+            assert!(
+                z_cells(&stats, n_cells, n_tasks, variant, true)
+                    .iter()
+                    .all(|c| c.len() == n_cells)
+            );
+        }
+    }
+    // A read where Z was not evaluated is caught, not taken as "never share".
+    let z = ZShare::new(2, &[vec![0.9, f32::NAN]], 0.3);
+    assert!(close(z.p_share(0, 0, 1), 0.6, 1e-6));
+    assert!(std::panic::catch_unwind(|| z.p_share(1, 1, 0)).is_err());
+    // V is read on every state of the episodes, the last one (a truncated episode's bootstrap)
+    // included.
+    let ep = Episode {
+        states: vec![4, 2, 4, 1],
+        actions: vec![0, 1, 2],
+        rewards: vec![0.0; 3],
+        terminated: false,
+    };
+    assert_eq!(visited_cells(&[ep], 6), vec![1, 2, 4]);
+}
+
+#[test]
+fn per_row_targets_on_a_subset_of_rows() {
+    let mut t = Targets::new(Layout::PerRow, 5, 2);
+    t.push_class(1, 0, 0.5);
+    t.push_class(3, 1, -2.0);
+    t.push_class(3, 1, 1.0);
+    let on = t.on_rows(&[1, 3, 4]);
+    assert_eq!(on.samples(), 3);
+    let logits = [0.1, 0.2, 0.3, -0.4, 0.0, 0.0];
+    // The loss on the rows kept equals the loss on all rows with zero logits rows added.
+    let full_logits = [0.0, 0.0, 0.1, 0.2, 0.0, 0.0, 0.3, -0.4, 0.0, 0.0];
+    let (sub, sub_grad) = (WEIGHTED_NLL.host)(&logits, &on);
+    let (full, full_grad) = (WEIGHTED_NLL.host)(&full_logits, &t);
+    assert_eq!(sub, full);
+    assert_eq!(
+        &sub_grad[..4],
+        &full_grad[2..4]
+            .iter()
+            .chain(&full_grad[6..8])
+            .copied()
+            .collect::<Vec<_>>()[..]
+    );
+    // Leaving out a row with samples is a bug, caught.
+    assert!(std::panic::catch_unwind(|| t.on_rows(&[1, 4]).samples()).is_err());
 }
 
 #[test]
@@ -453,14 +552,35 @@ fn fast_equals_plain(backend: Backend) {
                 pt.push_return(row, r);
             }
         }
-        // Each pass's snapshot tables (π, V, Z(share), flattened) and gradients.
+        // V and Z are evaluated on the rows with targets only, as an iteration does: the cells
+        // of each task whose (task, cell) row is in the first half, and every pair's first
+        // half of the cells.
+        let n_tasks = run.map.n_tasks();
+        let value_cells: Vec<Vec<usize>> = (0..n_tasks)
+            .map(|k| (0..n_cells).filter(|&c| agent.row(k, c) < n_task_rows / 2).collect())
+            .collect();
+        let z_cells = vec![(0..n_cells / 2).collect::<Vec<usize>>(); agent.z.len()];
+        // Each pass's tables (π everywhere, V and Z(share) where evaluated) and gradients.
         let mut gradients = |pass: Pass, targets: &AgentTargets| {
-            let snapshot = agent.snapshot(pass).unwrap();
-            let tables: Vec<f32> = (snapshot.pi.iter().flatten().flatten())
-                .chain(snapshot.v.iter().flatten())
-                .chain(snapshot.z_share.iter().flatten())
-                .copied()
+            let mut snapshot = agent.snapshot(pass).unwrap();
+            agent.evaluate_values(&mut snapshot, &value_cells).unwrap();
+            agent.evaluate_shares(&mut snapshot, &z_cells).unwrap();
+            let v = value_cells
+                .iter()
+                .enumerate()
+                .flat_map(|(k, cells)| cells.iter().map(move |&c| (k, c)));
+            let z = z_cells
+                .iter()
+                .enumerate()
+                .flat_map(|(p, cells)| cells.iter().map(move |&c| (p, c)));
+            let tables: Vec<f32> = (snapshot.pi.iter().flatten().flatten().copied())
+                .chain(v.map(|(k, c)| snapshot.v[k][c]))
+                .chain(z.map(|(p, c)| snapshot.z_share[p][c]))
                 .collect();
+            assert!(
+                tables.iter().all(|x| x.is_finite()),
+                "{method} {pass:?}: tables evaluated"
+            );
             (tables, agent.gradients(snapshot, targets).unwrap())
         };
         let (plain_tables, plain) = gradients(Pass::Plain, &plain_targets);
