@@ -21,7 +21,7 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 )]
 struct Cli {
     /// Threads for tensor operations within a run (flex's rayon pool). One per run is fastest
-    /// at sef's sizes (measured: map2 z E=24 14 ms/it with 1 thread, 30 ms/it with 2);
+    /// at sef's sizes (measured: map2 z E=24 13 ms/it with 1 thread, 29 ms/it with 2);
     /// experiments use the cores for parallel runs instead.
     #[arg(long, global = true, default_value_t = 1)]
     threads: usize,
