@@ -182,7 +182,7 @@ struct Evaluated {
     outputs: Outputs,
 }
 
-/// One network's outputs on all its rows, as a pass made them.
+/// One network's outputs on the rows it was evaluated on, as a pass made them.
 enum Outputs {
     /// A Burn tensor: in the autodiff graph on the graph pass, so the loss reuses it.
     Tensor(Tensor<2>),
@@ -192,14 +192,14 @@ enum Outputs {
 
 impl Outputs {
     /// One network's outputs on `rows` by `pass`.
-    fn of(net: &mut Mlp, rows: &OneHotRows, pass: Pass) -> Self {
+    fn of(net: &mut Mlp, rows: OneHotRows, pass: Pass) -> Self {
         match pass {
-            Pass::Plain => Outputs::Tensor(net.forward(rows, FirstLayer::Dense)),
-            Pass::Graph => Outputs::Tensor(net.forward(rows, FirstLayer::Lookup)),
-            Pass::Host => Outputs::Host(
-                rows.clone(),
-                net.with_host_layers(|layers| hostmlp::forward(layers, rows)),
-            ),
+            Pass::Plain => Outputs::Tensor(net.forward(&rows, FirstLayer::Dense)),
+            Pass::Graph => Outputs::Tensor(net.forward(&rows, FirstLayer::Lookup)),
+            Pass::Host => {
+                let acts = net.with_host_layers(|layers| hostmlp::forward(layers, &rows));
+                Outputs::Host(rows, acts)
+            }
         }
     }
 
@@ -251,7 +251,7 @@ fn read(t: Tensor<2>) -> Vec<f32> {
 /// Evaluates each network `nets[i]` on the rows `rows_of[i]` (ascending) of `all_rows` by
 /// `pass`: its outputs there, softmax'd with `probs`, with the rows and outputs they came
 /// from. Fails on non-finite outputs, naming the network.
-fn evaluate(
+fn evaluate_nets(
     nets: &mut [Trained],
     all_rows: &OneHotRows,
     rows_of: Vec<Vec<usize>>,
@@ -266,7 +266,7 @@ fn evaluate(
         } else {
             all_rows.select(&rows)
         };
-        let outputs = Outputs::of(&mut trained.net, &input, pass);
+        let outputs = Outputs::of(&mut trained.net, input, pass);
         let values = if probs { outputs.probs() } else { outputs.raw() };
         if values.iter().any(|x| !x.is_finite()) {
             return Err(Error::Numerical(format!(
@@ -404,7 +404,7 @@ impl Agent {
     pub fn snapshot(&mut self, pass: Pass) -> Result<Snapshot> {
         self.track_gradients(pass != Pass::Host);
         let every_row = vec![(0..self.task_rows.len()).collect(); self.policies.len()];
-        let (probs, policy) = evaluate(&mut self.policies, &self.task_rows, every_row, pass, true)?;
+        let (probs, policy) = evaluate_nets(&mut self.policies, &self.task_rows, every_row, pass, true)?;
         let (f, n) = (self.n_cells, self.n_tasks);
         let mut pi = vec![vec![[0.0; N_ACTIONS]; f]; n];
         for (k, pi_k) in pi.iter_mut().enumerate() {
@@ -436,7 +436,7 @@ impl Agent {
             rows.sort_unstable();
             rows.dedup();
         }
-        let (out, kept) = evaluate(&mut self.values, &self.task_rows, rows_of, snapshot.pass, false)?;
+        let (out, kept) = evaluate_nets(&mut self.values, &self.task_rows, rows_of, snapshot.pass, false)?;
         for (net, (values, kept)) in out.iter().zip(&kept).enumerate() {
             for (&row, &v) in kept.rows.iter().zip(values) {
                 let (task, cell) = self.task_cell(net, row);
@@ -450,7 +450,7 @@ impl Agent {
     /// Raw Z_ij(share|s) at the snapshot's parameters on the cells `cells[p]` of each pair p
     /// (in [`pairs`] order; [`crate::zlearn::z_cells`] says where an iteration reads them).
     pub fn evaluate_shares(&mut self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
-        let (out, kept) = evaluate(&mut self.z, &self.cell_rows, cells.to_vec(), snapshot.pass, true)?;
+        let (out, kept) = evaluate_nets(&mut self.z, &self.cell_rows, cells.to_vec(), snapshot.pass, true)?;
         for ((table, probs), kept) in snapshot.z_share.iter_mut().zip(&out).zip(&kept) {
             for (&cell, p) in kept.rows.iter().zip(probs.chunks_exact(2)) {
                 table[cell] = p[SHARE];

@@ -126,8 +126,8 @@ const FAST_PER_PLAIN: usize = 4;
 /// quarter as many (at least 3) of the plain path, interleaved so that a slow spell of the
 /// machine slows both paths alike and the ratio stays put. A measured iteration follows an
 /// iteration of its own path, as in a real run: after each plain iteration, which leaves the
-/// caches full of its own data (measured: the next map 2 fast iteration took 0.8-1.1 ms longer than the others), the
-/// fast path runs one iteration unmeasured.
+/// caches full of its own data (measured: the next map 2 fast iteration took 0.8-1.1 ms
+/// longer than the others), the fast path runs one iteration unmeasured.
 pub fn measure(
     case: &Case,
     maps: &Path,
