@@ -161,16 +161,31 @@ fn iteration(c: &mut Criterion) {
     let mut g = c.benchmark_group("iteration, map 2, z, rollouts 24");
     g.sample_size(20);
     for (name, fast) in [("fast path", true), ("plain path", false)] {
-        let mut run = Run::new(TrainConfig {
-            map: map2_path(),
-            method: Method::Z,
-            rollouts: 24,
-            iterations: 100_000,
-            fast,
-            ..TrainConfig::default()
-        })
-        .expect("a valid config");
-        g.bench_function(name, |b| b.iter(|| run.step().expect("a finite iteration")));
+        // Every timed iteration is the fourth of a fresh run, so both paths are timed at the
+        // same point of training (a long-lived run would move on, and the fast path's rows
+        // shrink as the episodes settle).
+        let fresh = || {
+            let mut run = Run::new(TrainConfig {
+                map: map2_path(),
+                method: Method::Z,
+                rollouts: 24,
+                iterations: 100,
+                fast,
+                ..TrainConfig::default()
+            })
+            .expect("a valid config");
+            for _ in 0..3 {
+                run.step().expect("a finite iteration");
+            }
+            run
+        };
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                fresh,
+                |run| run.step().expect("a finite iteration"),
+                BatchSize::PerIteration,
+            )
+        });
     }
     g.finish();
 }
