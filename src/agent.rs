@@ -523,8 +523,8 @@ impl Agent {
     /// One RMSProp step per network with a non-empty batch (spec §6 step 5; §9.4b: an empty
     /// batch skips its network). Every loss is computed and checked first, so a non-finite
     /// one fails the update, naming the network, before any network has stepped; then each
-    /// network's backward pass and step run back to back, while its parameters and gradients
-    /// are still in cache.
+    /// network's backward pass and step run back to back, so one network's gradients are
+    /// alive at a time (running them back to back was measured no faster than apart).
     pub fn update(&mut self, snapshot: Snapshot, targets: &AgentTargets) -> Result<UpdateLosses> {
         let losses = self.losses(snapshot, targets)?;
         let mut report = UpdateLosses::default();
