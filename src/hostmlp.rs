@@ -201,6 +201,16 @@ pub fn forward(layers: &[Layer], rows: &OneHotRows) -> Activations {
     }
 }
 
+/// The transpose `[cols, rows]` of a row-major `[rows, cols]` matrix.
+fn transpose(x: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    assert_eq!(x.len(), rows * cols, "transpose: shape");
+    let mut out = Vec::with_capacity(rows * cols);
+    for c in 0..cols {
+        out.extend((0..rows).map(|r| x[r * cols + c]));
+    }
+    out
+}
+
 /// The rows `live` of a row-major matrix of width `w`.
 fn gather(x: &[f32], w: usize, live: &[usize]) -> Vec<f32> {
     let mut out = Vec::with_capacity(live.len() * w);
@@ -245,11 +255,19 @@ pub fn backward(layers: &[Layer], rows: &OneHotRows, acts: &Activations, d_outpu
             } else {
                 Cow::Owned(gather(below, fan_in, &live))
             };
-            // ∂L/∂W = xᵀ·δ.
-            let weight = matmul(
-                View::row_major(&input, m, fan_in).transposed(),
+            // ∂L/∂W = xᵀ·δ. gemm tiles its output along the output's rows, so for a narrow
+            // layer (the output layer: 8, 2 or 1 columns) it computes the transpose δᵀ·x,
+            // [fan_out, fan_in], several times faster (map 2, 216 rows: 8.2 against 25.8 µs for
+            // 8 columns, 2.8 against 24 µs for 2), with the same sums in the same order.
+            let (x, d) = (
+                View::row_major(&input, m, fan_in),
                 View::row_major(&delta, m, fan_out),
             );
+            let weight = if fan_out < fan_in {
+                transpose(&matmul(d.transposed(), x), fan_out, fan_in)
+            } else {
+                matmul(x.transposed(), d)
+            };
             // ∂L/∂x = δ·Wᵀ, through the ReLU that made x (zero where x = 0).
             let mut d_input = matmul(
                 View::row_major(&delta, m, fan_out),
