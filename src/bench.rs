@@ -122,12 +122,16 @@ impl Timed {
 /// One plain iteration per this many fast ones: the plain path is about ten times slower.
 const FAST_PER_PLAIN: usize = 4;
 
+/// Fast iterations run unmeasured after each plain one.
+const WARM_AFTER_PLAIN: usize = 2;
+
 /// `iterations` measured iterations of the fast path after `warmup`, and, with `plain`, a
 /// quarter as many (at least 3) of the plain path, interleaved so that a slow spell of the
 /// machine slows both paths alike and the ratio stays put. A measured iteration follows an
 /// iteration of its own path, as in a real run: after each plain iteration, which leaves the
-/// caches full of its own data (measured: the next map 2 fast iteration took 0.8-1.1 ms
-/// longer than the others), the fast path runs one iteration unmeasured.
+/// caches and the allocator full of its own data, the fast path runs two iterations
+/// unmeasured (measured on map 2: the first fast iteration after a plain one took 0.8-1.1
+/// ms longer than the others, the second still 0.4-0.7 ms).
 pub fn measure(
     case: &Case,
     maps: &Path,
@@ -148,7 +152,9 @@ pub fn measure(
             && i % FAST_PER_PLAIN == 0
         {
             p.step()?;
-            fast.warm()?;
+            for _ in 0..WARM_AFTER_PLAIN {
+                fast.warm()?;
+            }
         }
     }
     if let Some(p) = reference.as_mut() {
