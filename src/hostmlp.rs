@@ -255,24 +255,30 @@ pub fn backward(layers: &[Layer], rows: &OneHotRows, acts: &Activations, d_outpu
             } else {
                 Cow::Owned(gather(below, fan_in, &live))
             };
-            // ∂L/∂W = xᵀ·δ. gemm tiles its output along the output's rows, so for a narrow
-            // layer (the output layer: 8, 2 or 1 columns) it computes the transpose δᵀ·x,
-            // [fan_out, fan_in], several times faster (map 2, 216 rows: 8.2 against 25.8 µs for
-            // 8 columns, 2.8 against 24 µs for 2), with the same sums in the same order.
-            let (x, d) = (
-                View::row_major(&input, m, fan_in),
-                View::row_major(&delta, m, fan_out),
-            );
-            let weight = if fan_out < fan_in {
+            // gemm tiles its output along the output's rows and packs an operand read
+            // across its rows element by element. For a narrow layer (the output layer: 8, 2
+            // or 1 columns) both products below run several times faster through the layer's
+            // small transposes, with the same sums in the same order (map 2, 216 rows:
+            // ∂L/∂W 8.2 against 25.8 µs for 8 columns, 2.8 against 24 µs for 2; ∂L/∂x 5.6
+            // against 27.4 µs for 2). A wide layer's Wᵀ would cost more to write out than the
+            // packing it saves (measured in a run: its source W is no longer in cache).
+            let narrow = fan_out < fan_in;
+            let (x, d) = (View::row_major(&input, m, fan_in), View::row_major(&delta, m, fan_out));
+            // ∂L/∂W = xᵀ·δ, or (δᵀ·x)ᵀ.
+            let weight = if narrow {
                 transpose(&matmul(d.transposed(), x), fan_out, fan_in)
             } else {
                 matmul(x.transposed(), d)
             };
             // ∂L/∂x = δ·Wᵀ, through the ReLU that made x (zero where x = 0).
-            let mut d_input = matmul(
-                View::row_major(&delta, m, fan_out),
-                View::row_major(layer.weight, fan_in, fan_out).transposed(),
-            );
+            let mut d_input = if narrow {
+                matmul(
+                    d,
+                    View::row_major(&transpose(layer.weight, fan_in, fan_out), fan_out, fan_in),
+                )
+            } else {
+                matmul(d, View::row_major(layer.weight, fan_in, fan_out).transposed())
+            };
             for (d, &x) in d_input.iter_mut().zip(input.iter()) {
                 *d = if x > 0.0 { *d } else { 0.0 };
             }
