@@ -53,57 +53,16 @@ fn median(mut xs: Vec<f64>) -> f64 {
     xs[xs.len() / 2]
 }
 
-/// One path's run of a case and its measured iterations.
-struct Timed {
-    run: Run,
+/// One path's measured iterations.
+#[derive(Default)]
+struct Samples {
     parts: Vec<Timing>,
     totals_ms: Vec<f64>,
     steps: u64,
     secs: f64,
 }
 
-impl Timed {
-    /// A fresh run of `case` on one path, after `warmup` iterations.
-    fn new(case: &Case, maps: &Path, backend: Backend, fast: bool, warmup: usize) -> Result<Self> {
-        let config = TrainConfig {
-            map: maps.join(format!("{}.toml", case.map)),
-            method: case.method,
-            rollouts: case.rollouts,
-            iterations: usize::MAX,
-            backend,
-            fast,
-            ..TrainConfig::default()
-        };
-        let mut run = Run::new(config)?;
-        for _ in 0..warmup {
-            run.step()?;
-        }
-        Ok(Timed {
-            run,
-            parts: Vec::new(),
-            totals_ms: Vec::new(),
-            steps: 0,
-            secs: 0.0,
-        })
-    }
-
-    /// One iteration, not measured.
-    fn warm(&mut self) -> Result<()> {
-        self.run.step().map(drop)
-    }
-
-    /// One measured iteration.
-    fn step(&mut self) -> Result<()> {
-        let (t, steps) = (Instant::now(), self.run.env_steps);
-        let log = self.run.step()?;
-        let secs = t.elapsed().as_secs_f64();
-        self.totals_ms.push(secs * 1e3);
-        self.parts.push(log.timing);
-        self.steps += self.run.env_steps - steps;
-        self.secs += secs;
-        Ok(())
-    }
-
+impl Samples {
     fn measured(&self) -> Measured {
         let med = |f: fn(&Timing) -> f64| median(self.parts.iter().map(|t| f(t) * 1e3).collect());
         Measured {
@@ -119,6 +78,30 @@ impl Timed {
     }
 }
 
+/// One iteration of `run` on the fast or the plain path, timed into `samples` if given.
+fn step(run: &mut Run, fast: bool, samples: Option<&mut Samples>) -> Result<()> {
+    run.config.fast = fast;
+    let (t, steps) = (Instant::now(), run.env_steps);
+    let log = run.step()?;
+    let secs = t.elapsed().as_secs_f64();
+    if let Some(s) = samples {
+        s.totals_ms.push(secs * 1e3);
+        s.parts.push(log.timing);
+        s.steps += run.env_steps - steps;
+        s.secs += secs;
+    }
+    Ok(())
+}
+
+/// One timed plain iteration of `run`, then the fast path's unmeasured ones.
+fn step_plain(run: &mut Run, reference: &mut Samples) -> Result<()> {
+    step(run, false, Some(reference))?;
+    for _ in 0..WARM_AFTER_PLAIN {
+        step(run, true, None)?;
+    }
+    Ok(())
+}
+
 /// One plain iteration per this many fast ones: the plain path is about ten times slower.
 const FAST_PER_PLAIN: usize = 4;
 
@@ -126,8 +109,13 @@ const FAST_PER_PLAIN: usize = 4;
 const WARM_AFTER_PLAIN: usize = 2;
 
 /// `iterations` measured iterations of the fast path after `warmup`, and, with `plain`, a
-/// quarter as many (at least 3) of the plain path, interleaved so that a slow spell of the
-/// machine slows both paths alike and the ratio stays put. A measured iteration follows an
+/// quarter as many (at least 3) of the plain path, on one run: after every
+/// `FAST_PER_PLAIN`-th fast iteration one is run and timed by the plain path, the same math
+/// (map 2 `z`, 40 iterations all plain or all fast: the same episodes, batches and Z maps,
+/// the losses equal to rounding), so both paths are timed at the same stage of training and
+/// a slow spell of the machine slows both alike. That matters: the plain path's cost grows
+/// with the shared batches (a plain run of map 2 `z` E = 24 took 116 ms/it over iterations
+/// 9-24, 151 over 25-40), while the host pass's does not. A measured iteration follows an
 /// iteration of its own path, as in a real run: after each plain iteration, which leaves the
 /// caches and the allocator full of its own data, the fast path runs two iterations
 /// unmeasured (measured on map 2: the first fast iteration after a plain one took 0.8-1.1
@@ -141,29 +129,28 @@ pub fn measure(
     iterations: usize,
     plain: bool,
 ) -> Result<(Measured, Option<Measured>)> {
-    let mut fast = Timed::new(case, maps, backend, true, warmup)?;
-    let mut reference = if plain {
-        Some(Timed::new(case, maps, backend, false, warmup.min(2))?)
-    } else {
-        None
-    };
+    let mut run = Run::new(TrainConfig {
+        map: maps.join(format!("{}.toml", case.map)),
+        method: case.method,
+        rollouts: case.rollouts,
+        iterations: usize::MAX,
+        backend,
+        ..TrainConfig::default()
+    })?;
+    for _ in 0..warmup {
+        step(&mut run, true, None)?;
+    }
+    let (mut fast, mut reference) = (Samples::default(), Samples::default());
     for i in 1..=iterations {
-        fast.step()?;
-        if let Some(p) = reference.as_mut()
-            && i % FAST_PER_PLAIN == 0
-        {
-            p.step()?;
-            for _ in 0..WARM_AFTER_PLAIN {
-                fast.warm()?;
-            }
+        step(&mut run, true, Some(&mut fast))?;
+        if plain && i % FAST_PER_PLAIN == 0 {
+            step_plain(&mut run, &mut reference)?;
         }
     }
-    if let Some(p) = reference.as_mut() {
-        while p.parts.len() < 3 {
-            p.step()?;
-        }
+    while plain && reference.parts.len() < 3 {
+        step_plain(&mut run, &mut reference)?;
     }
-    Ok((fast.measured(), reference.map(|p| p.measured())))
+    Ok((fast.measured(), plain.then(|| reference.measured())))
 }
 
 /// Floating-point operations of one full-batch step of every network on every row: a

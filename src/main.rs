@@ -89,8 +89,9 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Time the training iteration on fixed cases, fast path beside the plain reference (their
-    /// iterations interleaved, so both see the same machine).
+    /// Time the training iteration on fixed cases, fast path beside the plain reference (one
+    /// run, a plain iteration after every fourth measured fast one, so both are timed at the
+    /// same stage of training on the same machine).
     Bench {
         /// Measured iterations per case (after warm-up).
         #[arg(long, default_value_t = 20)]
