@@ -118,9 +118,9 @@ const WARM_AFTER_PLAIN: usize = 2;
 /// iterations 9-24, 151 over 25-40), while the host pass's does not. A measured iteration
 /// follows an iteration of its own path, as in a real run: after each plain iteration, which
 /// leaves the caches and the allocator full of its own data, the fast path runs two
-/// iterations unmeasured (measured on map 2: the first fast iteration after a plain one took 0.8-1.1
-/// ms longer than the others, the second still 0.3 ms above its run's median; after two,
-/// every position in the cycle lies within 0.1 ms of it).
+/// iterations unmeasured (measured on map 2: the first fast iteration after a plain one took
+/// 0.8-1.1 ms longer than the others, the second still 0.3 ms above its run's median; after
+/// two, every position in the cycle lies within 0.1 ms of it).
 pub fn measure(
     case: &Case,
     maps: &Path,
