@@ -1,11 +1,12 @@
 //! Criterion benchmarks of sef's hot kernels on map 2 (216 free cells, one-hot length 324,
-//! the paper's [256, 256] networks): the snapshot forward, a loss and its backward pass (host
-//! pass, Burn graph, per sample), the RMSProp step, the rollouts, and one whole training
-//! iteration. `sef bench` times whole iterations per paper case; these isolate the pieces.
+//! the paper's [256, 256] networks): the snapshot forward, a loss and its backward pass (sef's
+//! ops, the same function in stock Burn ops, the per-sample reference), the RMSProp step, the
+//! rollouts, and one whole training iteration. `sef bench` times whole iterations per paper case; these isolate the pieces.
 //! Run: `cargo bench --bench kernels`.
 
 use std::hint::black_box;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use burn::module::Module;
 use burn::optim::GradientsParams;
@@ -14,9 +15,9 @@ use criterion::{BatchSize, Criterion, criterion_group};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sef::env::{Map, N_ACTIONS};
-use sef::hostmlp;
 use sef::losses::{Layout, Targets, weighted_nll};
-use sef::nets::{FirstLayer, Mlp, MlpConfig, OneHotRows};
+use sef::nets::ops::stock;
+use sef::nets::{Mlp, MlpConfig, OneHotRows};
 use sef::optim::Tf1RmsProp;
 use sef::rollout::{run_episode, sample_action};
 use sef::{Method, Run, TrainConfig};
@@ -29,12 +30,12 @@ fn map2_path() -> PathBuf {
 }
 
 /// Map 2, its free cells as one-hot rows, and a policy network on the autodiff flex device.
-fn setup() -> (Map, OneHotRows, Mlp, Device) {
+fn setup() -> (Map, Arc<OneHotRows>, Mlp, Device) {
     let map = Map::load(&map2_path()).expect("the shipped map 2 is valid");
-    let rows = OneHotRows {
+    let rows = Arc::new(OneHotRows {
         active: (0..map.cells.len()).map(|c| map.onehot(c)).collect(),
         per_row: 1,
-    };
+    });
     let device = Device::flex().autodiff();
     let net = MlpConfig {
         d_input: map.size_m(),
@@ -60,56 +61,51 @@ fn targets(layout: Layout, n_cells: usize, samples: usize) -> Targets {
 }
 
 fn snapshot_forward(c: &mut Criterion) {
-    let (_, rows, mut net, _) = setup();
+    let (_, rows, net, _) = setup();
     let mut g = c.benchmark_group("training forward, 216 cells");
-    // The fast path's snapshot on CPU backends: the activations are kept for the backward.
-    g.bench_function("host pass", |b| {
-        b.iter(|| black_box(net.with_host_layers(|layers| hostmlp::forward(layers, &rows))))
+    // The snapshot under autodiff: the MLP op keeps its activations for the backward.
+    g.bench_function("MLP op", |b| b.iter(|| black_box(net.forward(&rows)).into_data()));
+    g.bench_function("stock ops, lookup first layer", |b| {
+        b.iter(|| black_box(stock::one_hot_mlp(&net.layers, &rows)).into_data())
     });
     g.finish();
-    // Without autodiff (as `sef eval` runs): in training the forward's graph is kept for the
-    // backward pass, which the loss benchmark below includes.
+    // Without autodiff (inference).
     let net = net.valid();
     let mut g = c.benchmark_group("inference forward, 216 cells");
-    g.bench_function("lookup first layer", |b| {
-        b.iter(|| black_box(net.forward(&rows, FirstLayer::Lookup)).into_data())
+    g.bench_function("MLP op", |b| b.iter(|| black_box(net.forward(&rows)).into_data()));
+    g.bench_function("stock ops, lookup first layer", |b| {
+        b.iter(|| black_box(stock::one_hot_mlp(&net.layers, &rows)).into_data())
     });
-    g.bench_function("dense first layer", |b| {
-        b.iter(|| black_box(net.forward(&rows, FirstLayer::Dense)).into_data())
+    g.bench_function("reference, dense first layer", |b| {
+        b.iter(|| black_box(net.forward_reference(&rows)).into_data())
     });
     g.finish();
 }
 
 fn loss_and_backward(c: &mut Criterion) {
-    let (map, rows, mut net, device) = setup();
+    let (map, rows, net, device) = setup();
     let n = map.cells.len();
     // About one iteration of one task's policy samples at rollouts 24 early in training.
     let samples = 5000;
     let per_row = targets(Layout::PerRow, n, samples);
     let per_sample = targets(Layout::PerSample, n, samples);
     let mut g = c.benchmark_group("policy loss + backward, 5000 samples");
-    g.bench_function("per row, host pass (fast path on CPU)", |b| {
+    g.bench_function("per row, sef's ops (training on CPU)", |b| {
         b.iter(|| {
-            let acts = net.with_host_layers(|layers| hostmlp::forward(layers, &rows));
-            let data = TensorData::new(acts.output().to_vec(), [n, N_ACTIONS]);
-            let out = Tensor::<2>::from_data(data, &device).require_grad();
-            let grads = weighted_nll(out.clone(), &per_row).backward();
-            let d_out: Vec<f32> = out.grad(&grads).unwrap().into_data().try_to_vec().unwrap();
-            black_box(net.with_host_layers(|layers| hostmlp::backward(layers, &rows, &acts, &d_out)))
-        })
-    });
-    g.bench_function("per row, Burn graph (fast path on GPU)", |b| {
-        b.iter(|| {
-            let loss = weighted_nll(net.forward(&rows, FirstLayer::Lookup), &per_row);
+            let loss = weighted_nll(net.forward(&rows), &per_row);
             black_box(GradientsParams::from_grads(loss.backward(), &net))
         })
     });
-    g.bench_function("per sample (plain path)", |b| {
+    g.bench_function("per row, stock ops (training on GPU backends)", |b| {
         b.iter(|| {
-            let loss = weighted_nll(
-                net.forward(&rows.select(per_sample.rows()), FirstLayer::Dense),
-                &per_sample,
-            );
+            let targets = per_row.matrix(&device);
+            let loss = stock::weighted_nll(stock::one_hot_mlp(&net.layers, &rows), targets, samples);
+            black_box(GradientsParams::from_grads(loss.backward(), &net))
+        })
+    });
+    g.bench_function("per sample (the reference)", |b| {
+        b.iter(|| {
+            let loss = weighted_nll(net.forward_reference(&rows.select(per_sample.rows())), &per_sample);
             black_box(GradientsParams::from_grads(loss.backward(), &net))
         })
     });
@@ -160,20 +156,20 @@ fn rollouts(c: &mut Criterion) {
 fn iteration(c: &mut Criterion) {
     let mut g = c.benchmark_group("iteration, map 2, z, rollouts 24");
     g.sample_size(20);
-    for (name, fast) in [("fast path", true), ("plain path", false)] {
-        // Every timed iteration is the fourth of a fresh run, so both paths are timed at the
-        // same point of training (a long-lived run would move on, and the fast path's rows
-        // shrink as the episodes settle).
+    for (name, layout) in [("training", Layout::PerRow), ("reference", Layout::PerSample)] {
+        // Every timed iteration is the fourth of a fresh run, so both are timed at the same
+        // point of training (a long-lived run would move on, and training's rows shrink as
+        // the episodes settle).
         let fresh = || {
             let mut run = Run::new(TrainConfig {
                 map: map2_path(),
                 method: Method::Z,
                 rollouts: 24,
                 iterations: 100,
-                fast,
                 ..TrainConfig::default()
             })
             .expect("a valid config");
+            run.layout = layout;
             for _ in 0..3 {
                 run.step().expect("a finite iteration");
             }

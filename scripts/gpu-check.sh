@@ -9,5 +9,5 @@ cargo build --release --features cuda
 ./target/release/sef backends
 SEF_GPU_BACKEND=cuda cargo test --release --features cuda gpu_backend_agrees_with_flex -- --nocapture
 for backend in flex cuda; do
-    ./target/release/sef bench --backend "$backend" --only "map2 z" --iterations 10 --no-plain
+    ./target/release/sef bench --backend "$backend" --only "map2 z" --iterations 10 --no-reference
 done

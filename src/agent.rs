@@ -1,18 +1,17 @@
 //! The networks of a run with their optimizers, the iteration's snapshot of them, and their
 //! one full-batch update per iteration.
 
-use burn::module::Module;
+use std::sync::Arc;
+
 use burn::optim::{GradientsParams, ModuleOptimizer};
-use burn::tensor::activation::softmax;
-use burn::tensor::{DType, Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
 use rand::Rng;
 
-use crate::backend::is_host;
 use crate::env::{Map, N_ACTIONS};
 use crate::error::{Error, Result};
-use crate::hostmlp::{self, Activations};
-use crate::losses::{Layout, Loss, SQUARED_ERROR, Targets, WEIGHTED_NLL, softmax_rows};
-use crate::nets::{FirstLayer, Mlp, MlpConfig, OneHotRows};
+use crate::losses::{Layout, Loss, Targets, squared_error, weighted_nll};
+use crate::nets::ops::loss::softmax_rows;
+use crate::nets::{Mlp, MlpConfig, OneHotRows};
 use crate::optim::OptimizerKind;
 use crate::zlearn::{SHARE, pairs};
 
@@ -26,91 +25,39 @@ pub struct Trained {
     pub name: String,
 }
 
-/// One network's loss at the snapshot's parameters, ready for its backward pass.
-enum NetLoss {
-    /// The host pass: the loss gradient with respect to the outputs, and the input rows and
-    /// activations the MLP's backward pass needs.
-    Host(Vec<f32>, OneHotRows, Activations),
-    /// A Burn loss in the autodiff graph.
-    Tensor(Tensor<1>),
-}
-
 impl Trained {
-    /// The loss on targets `t` at the snapshot's parameters (None for an empty batch): on
-    /// the host pass written out with its output gradient; otherwise a Burn loss on the kept
-    /// graph outputs (per-row targets) or on a fresh forward pass over the samples' rows
-    /// (per-sample targets, the reference). Fails on a non-finite loss, naming the network.
+    /// The loss on targets `t` at the snapshot's parameters (None for an empty batch), a
+    /// scalar in Burn's autodiff graph: on the snapshot's kept outputs for per-row targets,
+    /// on a fresh reference forward pass over the samples' rows for per-sample targets.
+    /// Fails on a non-finite loss, naming the network.
     fn loss(
         &self,
         t: &Targets,
-        rows: &OneHotRows,
+        rows: &Arc<OneHotRows>,
         kept: Option<Evaluated>,
         loss: Loss,
-    ) -> Result<Option<(f32, NetLoss)>> {
+    ) -> Result<Option<(f32, Tensor<1>)>> {
         if t.is_empty() {
             return Ok(None);
         }
-        let (value, net_loss) = match (t.layout(), kept) {
-            (Layout::PerRow, Some(kept)) => {
-                let t = t.on_rows(&kept.rows);
-                match kept.outputs {
-                    Outputs::Host(rows, acts) => {
-                        let (value, d_out) = (loss.host)(acts.output(), &t);
-                        (value, NetLoss::Host(d_out, rows, acts))
-                    }
-                    Outputs::Tensor(out) => {
-                        let loss = (loss.tensor)(out, &t);
-                        (loss.clone().into_scalar(), NetLoss::Tensor(loss))
-                    }
-                }
-            }
-            (layout, _) => {
-                let outputs = match layout {
-                    Layout::PerRow => self.net.forward(rows, FirstLayer::Lookup),
-                    Layout::PerSample => self.net.forward(&rows.select(t.rows()), FirstLayer::Dense),
-                };
-                let loss = (loss.tensor)(outputs, t);
-                (loss.clone().into_scalar(), NetLoss::Tensor(loss))
-            }
+        let loss = match (t.layout(), kept) {
+            (Layout::PerRow, Some(kept)) => loss(kept.outputs, &t.on_rows(&kept.rows)),
+            (Layout::PerRow, None) => loss(self.net.forward(rows), t),
+            (Layout::PerSample, _) => loss(self.net.forward_reference(&rows.select(t.rows())), t),
         };
+        let value = loss.clone().into_scalar::<f32>();
         if !value.is_finite() {
             return Err(Error::Numerical(format!(
                 "the loss of network {} is {value}",
                 self.name
             )));
         }
-        Ok(Some((value, net_loss)))
+        Ok(Some((value, loss)))
     }
 
-    /// The loss's gradient with respect to every parameter: the MLP's backward pass written
-    /// out on host memory, or Burn's through the graph.
-    fn gradients(&mut self, loss: NetLoss) -> GradientsParams {
-        match loss {
-            NetLoss::Host(d_out, rows, acts) => self.host_gradients(&rows, &acts, &d_out),
-            NetLoss::Tensor(loss) => GradientsParams::from_grads(loss.backward(), &self.net),
-        }
-    }
-
-    /// The MLP's backward pass from `d_out` on host memory, as Burn gradients.
-    fn host_gradients(&mut self, rows: &OneHotRows, acts: &Activations, d_out: &[f32]) -> GradientsParams {
-        let device = self.net.layers[0].weight.device().inner();
-        let layer_grads = self
-            .net
-            .with_host_layers(|layers| hostmlp::backward(layers, rows, acts, d_out));
-        let mut params = GradientsParams::new();
-        for (layer, g) in self.net.layers.iter().zip(layer_grads) {
-            let [fan_in, fan_out] = layer.weight.dims();
-            let bias = layer.bias.as_ref().expect("sef layers have a bias");
-            params.register(
-                layer.weight.id,
-                Tensor::<2>::from_data(TensorData::new(g.weight, [fan_in, fan_out]), &device),
-            );
-            params.register(
-                bias.id,
-                Tensor::<1>::from_data(TensorData::new(g.bias, [fan_out]), &device),
-            );
-        }
-        params
+    /// The loss's gradient with respect to every parameter, by Burn's autodiff.
+    fn gradients(&self, loss: Tensor<1>) -> GradientsParams {
+        GradientsParams::from_grads(loss.backward(), &self.net)
     }
 
     /// One optimizer step.
@@ -119,20 +66,6 @@ impl Trained {
         // and make the optimizer copy it instead of updating it in place.
         self.net = self.optim.step(self.lr, self.net.take(), grads);
     }
-}
-
-/// How a snapshot evaluates the networks, and so where the update's gradients come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Pass {
-    /// Dense one-hot input, nothing kept: the losses run a fresh forward pass on every
-    /// sample (the plain reference; also evaluation).
-    Plain,
-    /// Every row once, the first layer a lookup, Burn's autodiff graph kept for the per-row
-    /// losses (the fast path on GPU backends).
-    Graph,
-    /// Every row once on host memory with the activations kept; the backward pass written
-    /// out ([`hostmlp`]; the fast path on CPU backends).
-    Host,
 }
 
 /// Network sizes, learning rates and optimizer of an agent.
@@ -153,9 +86,9 @@ pub struct Agent {
     pub values: Vec<Trained>,
     pub z: Vec<Trained>,
     /// Input rows of π and V: free cells, or (task, cell) task-major for the compound nets.
-    task_rows: OneHotRows,
+    task_rows: Arc<OneHotRows>,
     /// Input rows of Z: free cells.
-    cell_rows: OneHotRows,
+    cell_rows: Arc<OneHotRows>,
     n_tasks: usize,
     n_cells: usize,
     compound: bool,
@@ -166,62 +99,24 @@ pub struct Agent {
 /// visited ([`Agent::evaluate_values`]) and raw Z_ij(share|s) on the cells its sharing
 /// decisions and samples need ([`Agent::evaluate_shares`]): evaluating V and Z only where
 /// the iteration reads them is the same math with fewer rows. Tables hold NaN at cells not
-/// evaluated. On the fast passes the outputs are kept, so the loss reuses these forward
-/// passes.
+/// evaluated. For per-row targets the outputs are kept, graph and all, so each network's
+/// loss is computed on these forward passes.
 pub struct Snapshot {
     pub pi: Vec<Vec<[f32; N_ACTIONS]>>,
     pub v: Vec<Vec<f32>>,
     pub z_share: Vec<Vec<f32>>,
-    pass: Pass,
+    layout: Layout,
     kept: Kept,
 }
 
-/// One network's outputs on some of its rows (ascending row indices), kept by a fast pass.
+/// One network's outputs on some of its rows (ascending row indices), in the autodiff graph.
 struct Evaluated {
     rows: Vec<usize>,
-    outputs: Outputs,
+    outputs: Tensor<2>,
 }
 
-/// One network's outputs on the rows it was evaluated on, as a pass made them.
-enum Outputs {
-    /// A Burn tensor: in the autodiff graph on the graph pass, so the loss reuses it.
-    Tensor(Tensor<2>),
-    /// The host pass's activations, with the input rows its backward pass needs.
-    Host(OneHotRows, Activations),
-}
-
-impl Outputs {
-    /// One network's outputs on `rows` by `pass`.
-    fn of(net: &mut Mlp, rows: OneHotRows, pass: Pass) -> Self {
-        match pass {
-            Pass::Plain => Outputs::Tensor(net.forward(&rows, FirstLayer::Dense)),
-            Pass::Graph => Outputs::Tensor(net.forward(&rows, FirstLayer::Lookup)),
-            Pass::Host => {
-                let acts = net.with_host_layers(|layers| hostmlp::forward(layers, &rows));
-                Outputs::Host(rows, acts)
-            }
-        }
-    }
-
-    /// The raw outputs, row-major.
-    fn raw(&self) -> Vec<f32> {
-        match self {
-            Outputs::Tensor(t) => read(t.clone().detach()),
-            Outputs::Host(_, acts) => acts.output().to_vec(),
-        }
-    }
-
-    /// Softmax over each row (π's and Z's class probabilities).
-    fn probs(&self) -> Vec<f32> {
-        match self {
-            Outputs::Tensor(t) => read(softmax(t.clone().detach(), 1)),
-            Outputs::Host(_, acts) => softmax_rows(acts.output(), acts.width()),
-        }
-    }
-}
-
-/// Every network's outputs, kept by a fast pass for the update (empty on the plain pass,
-/// whose losses run their own forward pass per sample).
+/// Every network's kept outputs (empty for per-sample targets, whose losses run their own
+/// forward pass per sample).
 #[derive(Default)]
 struct Kept {
     policy: Vec<Evaluated>,
@@ -244,30 +139,35 @@ pub struct UpdateLosses {
     pub z: Vec<f32>,
 }
 
-fn read(t: Tensor<2>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().expect("f32 network outputs")
-}
-
-/// Evaluates each network `nets[i]` on the rows `rows_of[i]` (ascending) of `all_rows` by
-/// `pass`: its outputs there, softmax'd with `probs`, with the rows and outputs they came
-/// from. Fails on non-finite outputs, naming the network.
+/// Evaluates each network `nets[i]` on the rows `rows_of[i]` (ascending) of `all_rows`:
+/// through the MLP op for per-row targets, by the reference's dense product for per-sample
+/// ones. Returns the outputs there, softmax'd with `probs`, and what the update keeps of
+/// them. Fails on non-finite outputs, naming the network.
 fn evaluate_nets(
-    nets: &mut [Trained],
-    all_rows: &OneHotRows,
+    nets: &[Trained],
+    all_rows: &Arc<OneHotRows>,
     rows_of: Vec<Vec<usize>>,
-    pass: Pass,
+    layout: Layout,
     probs: bool,
 ) -> Result<(Vec<Vec<f32>>, Vec<Evaluated>)> {
     let mut out = Vec::with_capacity(nets.len());
     let mut kept = Vec::new();
-    for (trained, rows) in nets.iter_mut().zip(rows_of) {
+    for (trained, rows) in nets.iter().zip(rows_of) {
         let input = if rows.len() == all_rows.len() {
             all_rows.clone()
         } else {
-            all_rows.select(&rows)
+            Arc::new(all_rows.select(&rows))
         };
-        let outputs = Outputs::of(&mut trained.net, input, pass);
-        let values = if probs { outputs.probs() } else { outputs.raw() };
+        let outputs = match layout {
+            Layout::PerRow => trained.net.forward(&input),
+            Layout::PerSample => trained.net.forward_reference(&input),
+        };
+        let raw: Vec<f32> = outputs.clone().into_data().try_to_vec().expect("f32 network outputs");
+        let values = if probs {
+            softmax_rows(&raw, outputs.dims()[1])
+        } else {
+            raw
+        };
         if values.iter().any(|x| !x.is_finite()) {
             return Err(Error::Numerical(format!(
                 "network {} outputs NaN or infinity at the iteration's snapshot",
@@ -275,15 +175,11 @@ fn evaluate_nets(
             )));
         }
         out.push(values);
-        kept.push(Evaluated { rows, outputs });
+        if layout == Layout::PerRow {
+            kept.push(Evaluated { rows, outputs });
+        }
     }
     Ok((out, kept))
-}
-
-/// What `pass` keeps of its evaluations for the update: the fast passes' outputs; nothing
-/// on the plain pass, whose losses run a forward pass per sample.
-fn kept_by(pass: Pass, evaluated: Vec<Evaluated>) -> Vec<Evaluated> {
-    if pass == Pass::Plain { Vec::new() } else { evaluated }
 }
 
 impl Agent {
@@ -347,8 +243,8 @@ impl Agent {
             policies,
             values,
             z,
-            task_rows,
-            cell_rows,
+            task_rows: Arc::new(task_rows),
+            cell_rows: Arc::new(cell_rows),
             n_tasks: n,
             n_cells: map.cells.len(),
             compound,
@@ -373,38 +269,14 @@ impl Agent {
         self.task_rows.len()
     }
 
-    /// The fast path's pass for this agent's device: written out on host memory for f32
-    /// networks on a CPU backend, Burn's graph elsewhere.
-    pub fn fast_pass(&self) -> Pass {
-        let weight = &self.policies[0].net.layers[0].weight;
-        if is_host(&weight.device()) && weight.dtype() == DType::F32 {
-            Pass::Host
-        } else {
-            Pass::Graph
-        }
-    }
-
-    /// Whether the parameters are tracked by Burn's autodiff. The plain and graph passes
-    /// need it for their backward pass; the host pass writes its own, and untracked
-    /// parameters spare it a graph registration for every parameter it and the optimizer
-    /// hand back, which Burn frees only inside a `backward()` the host pass never calls
-    /// (measured on map 2 z E=24: 0.5 ms/it, and RSS grew 85 -> 173 MB over 300 iterations
-    /// until swept). Switching costs one pass over the parameters, only when the pass changes.
-    fn track_gradients(&mut self, tracked: bool) {
-        for t in self.all_mut() {
-            if t.net.layers[0].weight.is_require_grad() != tracked {
-                t.net = t.net.take().set_require_grad(tracked);
-            }
-        }
-    }
-
     /// π_k on every free cell (spec §6 step 1: the rollouts may go anywhere). V and Z come
     /// after the rollouts, where they are read ([`Agent::evaluate_values`],
     /// [`Agent::evaluate_shares`]).
-    pub fn snapshot(&mut self, pass: Pass) -> Result<Snapshot> {
-        self.track_gradients(pass != Pass::Host);
+    /// For per-sample targets (`layout`, the reference) the networks are evaluated by the
+    /// dense product and nothing is kept.
+    pub fn snapshot(&self, layout: Layout) -> Result<Snapshot> {
         let every_row = vec![(0..self.task_rows.len()).collect(); self.policies.len()];
-        let (probs, policy) = evaluate_nets(&mut self.policies, &self.task_rows, every_row, pass, true)?;
+        let (probs, policy) = evaluate_nets(&self.policies, &self.task_rows, every_row, layout, true)?;
         let (f, n) = (self.n_cells, self.n_tasks);
         let mut pi = vec![vec![[0.0; N_ACTIONS]; f]; n];
         for (k, pi_k) in pi.iter_mut().enumerate() {
@@ -417,9 +289,9 @@ impl Agent {
             pi,
             v: vec![vec![f32::NAN; f]; n],
             z_share: vec![vec![f32::NAN; f]; self.z.len()],
-            pass,
+            layout,
             kept: Kept {
-                policy: kept_by(pass, policy),
+                policy,
                 ..Kept::default()
             },
         })
@@ -427,7 +299,7 @@ impl Agent {
 
     /// V_k at the snapshot's parameters on the cells `cells[k]` of each task k (its
     /// episodes' states: the returns and advantages of spec §6 step 3 read V there only).
-    pub fn evaluate_values(&mut self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
+    pub fn evaluate_values(&self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
         let mut rows_of = vec![Vec::new(); self.values.len()];
         for (k, cells) in cells.iter().enumerate() {
             rows_of[self.net_of(k)].extend(cells.iter().map(|&c| self.row(k, c)));
@@ -436,27 +308,27 @@ impl Agent {
             rows.sort_unstable();
             rows.dedup();
         }
-        let (out, kept) = evaluate_nets(&mut self.values, &self.task_rows, rows_of, snapshot.pass, false)?;
-        for (net, (values, kept)) in out.iter().zip(&kept).enumerate() {
-            for (&row, &v) in kept.rows.iter().zip(values) {
+        let (out, kept) = evaluate_nets(&self.values, &self.task_rows, rows_of.clone(), snapshot.layout, false)?;
+        for (net, (values, rows)) in out.iter().zip(&rows_of).enumerate() {
+            for (&row, &v) in rows.iter().zip(values) {
                 let (task, cell) = self.task_cell(net, row);
                 snapshot.v[task][cell] = v;
             }
         }
-        snapshot.kept.value = kept_by(snapshot.pass, kept);
+        snapshot.kept.value = kept;
         Ok(())
     }
 
     /// Raw Z_ij(share|s) at the snapshot's parameters on the cells `cells[p]` of each pair p
     /// (in [`pairs`] order; [`crate::zlearn::z_cells`] says where an iteration reads them).
-    pub fn evaluate_shares(&mut self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
-        let (out, kept) = evaluate_nets(&mut self.z, &self.cell_rows, cells.to_vec(), snapshot.pass, true)?;
-        for ((table, probs), kept) in snapshot.z_share.iter_mut().zip(&out).zip(&kept) {
-            for (&cell, p) in kept.rows.iter().zip(probs.chunks_exact(2)) {
+    pub fn evaluate_shares(&self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
+        let (out, kept) = evaluate_nets(&self.z, &self.cell_rows, cells.to_vec(), snapshot.layout, true)?;
+        for ((table, probs), cells) in snapshot.z_share.iter_mut().zip(&out).zip(cells) {
+            for (&cell, p) in cells.iter().zip(probs.chunks_exact(2)) {
                 table[cell] = p[SHARE];
             }
         }
-        snapshot.kept.z = kept_by(snapshot.pass, kept);
+        snapshot.kept.z = kept;
         Ok(())
     }
 
@@ -485,17 +357,23 @@ impl Agent {
 
     /// Every network's loss at the snapshot's parameters, in [`Agent::all`] order (None
     /// where the batch is empty). Fails on the first non-finite loss, naming the network.
-    fn losses(&self, snapshot: Snapshot, targets: &AgentTargets) -> Result<Vec<Option<(f32, NetLoss)>>> {
+    fn losses(&self, snapshot: Snapshot, targets: &AgentTargets) -> Result<Vec<Option<(f32, Tensor<1>)>>> {
         let n_nets = targets.policy.len() + targets.value.len() + targets.z.len();
         let Kept { policy, value, z } = snapshot.kept;
         let groups = [
-            (&self.policies, &targets.policy, &self.task_rows, WEIGHTED_NLL, policy),
-            (&self.values, &targets.value, &self.task_rows, SQUARED_ERROR, value),
-            (&self.z, &targets.z, &self.cell_rows, WEIGHTED_NLL, z),
+            (
+                &self.policies,
+                &targets.policy,
+                &self.task_rows,
+                weighted_nll as Loss,
+                policy,
+            ),
+            (&self.values, &targets.value, &self.task_rows, squared_error, value),
+            (&self.z, &targets.z, &self.cell_rows, weighted_nll, z),
         ];
         let mut out = Vec::with_capacity(n_nets);
         for (nets, targets, rows, loss, kept) in groups {
-            // A network without kept outputs (the plain pass) runs its own forward pass.
+            // A network without kept outputs (per-sample targets) runs its own forward pass.
             let mut kept = kept.into_iter().map(Some).chain(std::iter::repeat_with(|| None));
             for (trained, t) in nets.iter().zip(targets) {
                 out.push(trained.loss(t, rows, kept.next().flatten(), loss)?);
@@ -504,27 +382,24 @@ impl Agent {
         Ok(out)
     }
 
-    /// Every network's loss at the snapshot's parameters and its gradient, in
-    /// [`Agent::all`] order (None where the batch is empty), without stepping. Fails on a
+    /// Every network's loss at the snapshot's parameters and its gradient by `backward()`,
+    /// in [`Agent::all`] order (None where the batch is empty), without stepping. Fails on a
     /// non-finite loss, naming the network.
-    pub fn gradients(
-        &mut self,
-        snapshot: Snapshot,
-        targets: &AgentTargets,
-    ) -> Result<Vec<Option<(f32, GradientsParams)>>> {
+    pub fn gradients(&self, snapshot: Snapshot, targets: &AgentTargets) -> Result<Vec<Option<(f32, GradientsParams)>>> {
         let losses = self.losses(snapshot, targets)?;
         Ok(self
-            .all_mut()
+            .all()
             .zip(losses)
             .map(|(trained, loss)| loss.map(|(value, loss)| (value, trained.gradients(loss))))
             .collect())
     }
 
     /// One RMSProp step per network with a non-empty batch (spec §6 step 5; §9.4b: an empty
-    /// batch skips its network). Every loss is computed and checked first, so a non-finite
-    /// one fails the update, naming the network, before any network has stepped; then each
-    /// network's backward pass and step run back to back, so one network's gradients are
-    /// alive at a time (running them back to back was measured no faster than apart).
+    /// batch skips its network): `loss.backward()`, the network's `GradientsParams`, the
+    /// optimizer's step. Every loss is computed and checked first, so a non-finite one fails
+    /// the update, naming the network, before any network has stepped; then each network's
+    /// backward pass and step run back to back, so one network's gradients are alive at a
+    /// time.
     pub fn update(&mut self, snapshot: Snapshot, targets: &AgentTargets) -> Result<UpdateLosses> {
         let losses = self.losses(snapshot, targets)?;
         let mut report = UpdateLosses::default();

@@ -1,5 +1,5 @@
-//! `sef bench`: per-iteration timings of fixed cases, fast path beside the plain reference
-//! path in the same process.
+//! `sef bench`: per-iteration timings of fixed cases, training beside the per-sample
+//! reference computation of the same updates, in the same process.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -8,6 +8,7 @@ use std::time::Instant;
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::Result;
+use crate::losses::Layout;
 use crate::methods::{Method, Timing};
 use crate::train::Run;
 
@@ -40,7 +41,7 @@ pub fn default_cases() -> Vec<Case> {
     out
 }
 
-/// Medians of one path's iterations.
+/// Medians of one computation's iterations.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Measured {
     pub timing: Timing,
@@ -53,7 +54,7 @@ fn median(mut xs: Vec<f64>) -> f64 {
     xs[xs.len() / 2]
 }
 
-/// One path's measured iterations.
+/// One computation's measured iterations.
 #[derive(Default)]
 struct Samples {
     parts: Vec<Timing>,
@@ -78,9 +79,10 @@ impl Samples {
     }
 }
 
-/// One iteration of `run` on the fast or the plain path, timed into `samples` if given.
-fn step(run: &mut Run, fast: bool, samples: Option<&mut Samples>) -> Result<()> {
-    run.config.fast = fast;
+/// One iteration of `run` with its targets laid out by `layout` (per row: training; per
+/// sample: the reference), timed into `samples` if given.
+fn step(run: &mut Run, layout: Layout, samples: Option<&mut Samples>) -> Result<()> {
+    run.layout = layout;
     let (t, steps) = (Instant::now(), run.env_steps);
     let log = run.step()?;
     let secs = t.elapsed().as_secs_f64();
@@ -93,41 +95,39 @@ fn step(run: &mut Run, fast: bool, samples: Option<&mut Samples>) -> Result<()> 
     Ok(())
 }
 
-/// One timed plain iteration of `run`, then the fast path's unmeasured ones.
-fn step_plain(run: &mut Run, reference: &mut Samples) -> Result<()> {
-    step(run, false, Some(reference))?;
-    for _ in 0..WARM_AFTER_PLAIN {
-        step(run, true, None)?;
+/// One timed reference iteration of `run`, then training's unmeasured ones.
+fn step_reference(run: &mut Run, reference: &mut Samples) -> Result<()> {
+    step(run, Layout::PerSample, Some(reference))?;
+    for _ in 0..WARM_AFTER_REFERENCE {
+        step(run, Layout::PerRow, None)?;
     }
     Ok(())
 }
 
-/// One plain iteration per this many fast ones: the plain path is about ten times slower.
-const FAST_PER_PLAIN: usize = 4;
+/// One reference iteration per this many training ones: the reference is about ten times
+/// slower.
+const TRAINING_PER_REFERENCE: usize = 4;
 
-/// Fast iterations run unmeasured after each plain one.
-const WARM_AFTER_PLAIN: usize = 2;
+/// Training iterations run unmeasured after each reference one.
+const WARM_AFTER_REFERENCE: usize = 2;
 
-/// `iterations` measured iterations of the fast path after `warmup`, and, with `plain`, a
-/// quarter as many (at least 3) of the plain path, on one run: after every
-/// `FAST_PER_PLAIN`-th fast iteration one is run and timed by the plain path, the same math
-/// (map 2 `z`, 40 iterations all plain or all fast: the same episodes, batches and Z maps,
-/// the losses equal to rounding), so both paths are timed at the same stage of training and
-/// a slow spell of the machine slows both alike. That matters: the plain path's cost grows
-/// over training with the batches (a plain run of map 2 `z` E = 24 took 116 ms/it over
-/// iterations 9-24, 151 over 25-40), while the host pass's does not. A measured iteration
-/// follows an iteration of its own path, as in a real run: after each plain iteration, which
-/// leaves the caches and the allocator full of its own data, the fast path runs two
-/// iterations unmeasured (measured on map 2: the first fast iteration after a plain one took
-/// 0.8-1.1 ms longer than the others, the second still 0.3 ms above its run's median; after
-/// two, every position in the cycle lies within 0.1 ms of it).
+/// `iterations` measured training iterations after `warmup`, and, with `reference`, a
+/// quarter as many (at least 3) of the reference computation, on one run: after every
+/// `TRAINING_PER_REFERENCE`-th training iteration one is run and timed by the reference, the
+/// same math (the same episodes, batches and Z maps, the losses equal to rounding), so both
+/// are timed at the same stage of training and a slow spell of the machine slows both alike.
+/// That matters: the reference's cost grows over training with the batches (one row per
+/// sample), training's does not. A measured iteration follows one of its own kind, as in a
+/// real run: after each reference iteration, which leaves the caches and the allocator full
+/// of its own data, training runs two iterations unmeasured (measured on map 2: the first
+/// after a reference iteration ran about 1 ms slow, the second 0.3 ms).
 pub fn measure(
     case: &Case,
     maps: &Path,
     backend: Backend,
     warmup: usize,
     iterations: usize,
-    plain: bool,
+    reference: bool,
 ) -> Result<(Measured, Option<Measured>)> {
     let mut run = Run::new(TrainConfig {
         map: maps.join(format!("{}.toml", case.map)),
@@ -138,24 +138,24 @@ pub fn measure(
         ..TrainConfig::default()
     })?;
     for _ in 0..warmup {
-        step(&mut run, true, None)?;
+        step(&mut run, Layout::PerRow, None)?;
     }
-    let (mut fast, mut reference) = (Samples::default(), Samples::default());
+    let (mut training, mut per_sample) = (Samples::default(), Samples::default());
     for i in 1..=iterations {
-        step(&mut run, true, Some(&mut fast))?;
-        if plain && i % FAST_PER_PLAIN == 0 {
-            step_plain(&mut run, &mut reference)?;
+        step(&mut run, Layout::PerRow, Some(&mut training))?;
+        if reference && i % TRAINING_PER_REFERENCE == 0 {
+            step_reference(&mut run, &mut per_sample)?;
         }
     }
-    while plain && reference.parts.len() < 3 {
-        step_plain(&mut run, &mut reference)?;
+    while reference && per_sample.parts.len() < 3 {
+        step_reference(&mut run, &mut per_sample)?;
     }
-    Ok((fast.measured(), plain.then(|| reference.measured())))
+    Ok((training.measured(), reference.then(|| per_sample.measured())))
 }
 
 /// Floating-point operations of one full-batch step of every network on every row: a
 /// forward and a backward pass (about twice the forward's products), the first layer a
-/// lookup, 2 flops per multiply-add. The host pass runs the backward only on rows with
+/// lookup, 2 flops per multiply-add. The MLP op runs the backward only on rows with
 /// samples, so where the rollouts visit few cells it does less than this.
 pub fn flop_floor(run: &Run) -> f64 {
     let mut flops = 0.0;
@@ -183,42 +183,42 @@ pub fn run(
     backend: Backend,
     warmup: usize,
     iterations: usize,
-    plain: bool,
+    reference: bool,
     mut progress: impl FnMut(&str),
 ) -> Result<String> {
     let mut s = String::from(
-        "| case | fast ms/it | snapshot | rollouts | loss | update | env steps/s | plain ms/it | plain/fast | floor GFLOP/it | floor ms at peak | floor / fast |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | ms/it | snapshot | rollouts | loss | update | env steps/s | reference ms/it | reference / ms/it | floor GFLOP/it | floor ms at peak | floor / ms/it |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for case in cases {
         let name = format!("{} {} E={}", case.map, case.method, case.rollouts);
         progress(&name);
-        let (fast, plain) = measure(case, maps, backend, warmup, iterations, plain)?;
+        let (training, reference) = measure(case, maps, backend, warmup, iterations, reference)?;
         let floor = flop_floor(&Run::new(TrainConfig {
             map: maps.join(format!("{}.toml", case.map)),
             method: case.method,
             rollouts: case.rollouts,
             ..TrainConfig::default()
         })?);
-        let (plain_ms, ratio) = match plain {
-            Some(p) => (
-                format!("{:.1}", p.total_ms),
-                format!("{:.1}x", p.total_ms / fast.total_ms),
+        let (reference_ms, ratio) = match reference {
+            Some(r) => (
+                format!("{:.1}", r.total_ms),
+                format!("{:.1}x", r.total_ms / training.total_ms),
             ),
             None => ("-".into(), "-".into()),
         };
-        let t = fast.timing;
+        let t = training.timing;
         let floor_ms = floor / (GEMM_PEAK_GFLOPS * 1e9) * 1e3;
         writeln!(
             s,
-            "| {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} | {plain_ms} | {ratio} | {:.2} | {floor_ms:.1} | {:.0}% |",
-            fast.total_ms,
+            "| {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} | {reference_ms} | {ratio} | {:.2} | {floor_ms:.1} | {:.0}% |",
+            training.total_ms,
             t.snapshot,
             t.rollouts,
             t.loss,
             t.update,
-            fast.steps_per_s,
+            training.steps_per_s,
             floor / 1e9,
-            100.0 * floor_ms / fast.total_ms
+            100.0 * floor_ms / training.total_ms
         )
         .expect("writing to a String");
     }

@@ -59,9 +59,6 @@ pub struct TrainConfig {
     pub starts: Starts,
     /// Where the oracle's decisions come from.
     pub oracle: OracleSource,
-    /// The fast path (per-cell loss rows, one-hot lookup, snapshot reused by the loss); false
-    /// runs the plain per-sample reference computation of the same math.
-    pub fast: bool,
     /// Write a checkpoint every this many iterations (and at the end).
     pub checkpoint_every: usize,
     /// Record Z's share probabilities on every cell every this many iterations (Figs. 4-6).
@@ -91,7 +88,6 @@ impl Default for TrainConfig {
             z_advantage: ZAdvantage::Sum,
             starts: Starts::Seeded,
             oracle: OracleSource::Auto,
-            fast: true,
             checkpoint_every: 100,
             zmap_every: 100,
         }
@@ -184,7 +180,8 @@ impl TrainConfig {
         }
     }
 
-    pub fn iteration_params(&self) -> IterationParams {
+    /// The iteration's hyper-parameters, with its losses' targets laid out by `layout`.
+    pub fn iteration_params(&self, layout: Layout) -> IterationParams {
         IterationParams {
             rollouts: self.rollouts,
             gamma: self.gamma,
@@ -194,7 +191,7 @@ impl TrainConfig {
             p_z: self.p_z,
             variant: self.variant,
             z_advantage: self.z_advantage,
-            layout: if self.fast { Layout::PerRow } else { Layout::PerSample },
+            layout,
             zmap_every: self.zmap_every,
         }
     }

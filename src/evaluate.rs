@@ -5,10 +5,10 @@ use std::path::Path;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::agent::Pass;
 use crate::env::{N_ACTIONS, StartSchedule};
 use crate::error::Result;
 use crate::io::create_dir;
+use crate::losses::Layout;
 use crate::plot::{Colorbar, GridPanel, heat, save_grids};
 use crate::rollout::{EpisodeStats, run_episode, sample_action};
 use crate::train::Run;
@@ -38,7 +38,7 @@ pub fn greedy_action(p: &[f32; N_ACTIONS]) -> usize {
 /// Runs each task's policy at the checkpoint's parameters: sampled from π (or greedy) with
 /// a generator seeded by `seed`.
 pub fn evaluate(run: &mut Run, starts: EvalStarts, greedy: bool, seed: u64) -> Result<Vec<TaskEval>> {
-    let snapshot = run.agent.snapshot(Pass::Plain)?;
+    let snapshot = run.agent.snapshot(Layout::PerRow)?;
     let cells: Vec<usize> = match starts {
         EvalStarts::Random(n) => StartSchedule::seeded(&run.map, seed).starts(0, n),
         EvalStarts::EveryCell => (0..run.map.cells.len()).collect(),
@@ -73,7 +73,7 @@ pub fn evaluate(run: &mut Run, starts: EvalStarts, greedy: bool, seed: u64) -> R
 /// probability, into `out/policy.png` and `.svg`.
 pub fn show_policy(run: &mut Run, out: &Path) -> Result<()> {
     create_dir(out)?;
-    let snapshot = run.agent.snapshot(Pass::Plain)?;
+    let snapshot = run.agent.snapshot(Layout::PerRow)?;
     let panels: Vec<GridPanel> = snapshot
         .pi
         .iter()

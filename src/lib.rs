@@ -17,7 +17,6 @@ pub mod error;
 pub mod evaluate;
 pub mod experiment;
 pub mod host;
-pub mod hostmlp;
 pub mod io;
 pub mod losses;
 pub mod mapinfo;

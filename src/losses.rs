@@ -1,24 +1,22 @@
-//! The three losses, on targets laid out per sample (the plain reference) or summed per input
-//! row (the fast path). Both layouts give the same loss and gradient: a batch of thousands of
-//! samples on a few hundred cells reduces to per-(row, class) sums of the sample weights.
-//!
-//! Each loss comes in two forms ([`Loss`]): on Burn tensors, differentiated by autodiff (the
-//! plain and graph passes), and on host memory with its gradient written out (the host pass,
-//! where Burn's dozen small ops per loss cost more than the arithmetic). Tests hold the two
-//! to the same values and gradients.
+//! The losses' targets, summed per input row (training) or laid out per sample (the
+//! reference). Both layouts give the same loss and gradient: a batch of thousands of samples
+//! on a few hundred cells reduces to per-(row, class) sums of the sample weights, and the
+//! network is evaluated once per row instead of once per sample.
 
 use std::borrow::Cow;
 
-use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Tensor, TensorData};
+
+use crate::nets::ops;
 
 /// How targets are laid out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Layout {
+    /// One row per network input row, weights summed: the network is evaluated once per row
+    /// (training).
+    PerRow,
     /// One row per sample: the network is evaluated on every sample (the reference).
     PerSample,
-    /// One row per network input row, weights summed: the network is evaluated once per row.
-    PerRow,
 }
 
 /// The per-row weights a loss needs, with the number of samples they came from.
@@ -94,7 +92,8 @@ impl Targets {
     /// `rows[r]`. Rows left out carry no sample, so the loss and its gradient are the same.
     pub fn on_rows(&self, rows: &[usize]) -> Cow<'_, Targets> {
         let w = self.width;
-        let n = self.per_row().len() / w;
+        assert_eq!(self.layout, Layout::PerRow, "on_rows: per-row targets");
+        let n = self.values.len() / w;
         debug_assert!(rows.windows(2).all(|p| p[0] < p[1]), "on_rows: rows ascending");
         if rows.len() == n {
             return Cow::Borrowed(self);
@@ -116,114 +115,32 @@ impl Targets {
         })
     }
 
-    /// The per-row sums, `[rows, width]` (PerRow layout).
-    fn per_row(&self) -> &[f32] {
-        assert_eq!(self.layout, Layout::PerRow, "host losses take per-row targets");
-        &self.values
-    }
-
-    fn matrix(&self, device: &Device) -> Tensor<2> {
+    /// The targets as a matrix: `[rows, width]` per row, `[samples, width]` per sample.
+    pub fn matrix(&self, device: &Device) -> Tensor<2> {
         let n = self.values.len() / self.width;
         Tensor::from_data(TensorData::new(self.values.clone(), [n, self.width]), device)
     }
 }
 
-/// Eq. (3) at θ_old for π (and eq. 10 for Z): the mean over the batch of `T · (−log p(c|x))`.
+/// A loss on a network's outputs and its targets.
+pub type Loss = fn(Tensor<2>, &Targets) -> Tensor<1>;
+
+/// Eq. (3) at θ_old for π (and eq. 10 for Z): the mean over the batch of `T · (−log p(c|x))`;
+/// sef's loss op on per-row targets, stock Burn ops on per-sample ones (the reference).
 pub fn weighted_nll(logits: Tensor<2>, targets: &Targets) -> Tensor<1> {
-    let w = targets.matrix(&logits.device());
-    (log_softmax(logits, 1) * w)
-        .sum()
-        .neg()
-        .div_scalar(targets.samples as f32)
+    let t = targets.matrix(&logits.device());
+    match targets.layout {
+        Layout::PerRow => ops::weighted_nll(logits, t, targets.samples),
+        Layout::PerSample => ops::stock::weighted_nll(logits, t, targets.samples),
+    }
 }
 
-/// Eq. (5) as the authors' code has it: `0.5 · mean (R − V(s))²`, written per row as
-/// `Σ (n·V² − 2·V·ΣR + ΣR²) / (2·samples)`, which for one sample per row is the plain form.
+/// Eq. (5) as the authors' code has it: `0.5 · mean (R − V(s))²`, on targets (count, Σ R,
+/// Σ R²) per row; sef's loss op on per-row targets, stock Burn ops on per-sample ones.
 pub fn squared_error(values: Tensor<2>, targets: &Targets) -> Tensor<1> {
     let t = targets.matrix(&values.device());
-    let count = t.clone().narrow(1, 0, 1);
-    let sum = t.clone().narrow(1, 1, 1);
-    let sum_sq = t.narrow(1, 2, 1);
-    let terms = count * values.clone().powi_scalar(2) - sum * values.mul_scalar(2.0) + sum_sq;
-    terms.sum().div_scalar(2.0 * targets.samples as f32)
-}
-
-/// A loss in the two forms the passes need.
-#[derive(Clone, Copy)]
-pub struct Loss {
-    /// On Burn tensors, for autodiff.
-    pub tensor: fn(Tensor<2>, &Targets) -> Tensor<1>,
-    /// On host memory (per-row targets): the loss and its gradient with respect to the outputs.
-    pub host: fn(&[f32], &Targets) -> (f32, Vec<f32>),
-}
-
-pub const WEIGHTED_NLL: Loss = Loss {
-    tensor: weighted_nll,
-    host: weighted_nll_host,
-};
-
-pub const SQUARED_ERROR: Loss = Loss {
-    tensor: squared_error,
-    host: squared_error_host,
-};
-
-/// Softmax of one row of logits into `p`, stabilised by the row's maximum; returns the row's
-/// log-sum-exp.
-fn softmax_row(z: &[f32], p: &mut [f32]) -> f32 {
-    let max = z.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x));
-    let mut sum = 0.0f32;
-    for (p, &x) in p.iter_mut().zip(z) {
-        *p = (x - max).exp();
-        sum += *p;
+    match targets.layout {
+        Layout::PerRow => ops::squared_error(values, t, targets.samples),
+        Layout::PerSample => ops::stock::squared_error(values, t, targets.samples),
     }
-    for p in p.iter_mut() {
-        *p /= sum;
-    }
-    max + sum.ln()
-}
-
-/// Row-wise softmax of `[rows, width]` logits.
-pub fn softmax_rows(logits: &[f32], width: usize) -> Vec<f32> {
-    let mut p = vec![0.0; logits.len()];
-    for (z, p) in logits.chunks_exact(width).zip(p.chunks_exact_mut(width)) {
-        softmax_row(z, p);
-    }
-    p
-}
-
-/// [`weighted_nll`] on host memory, with `∂L/∂z_rc = (p_rc · Σ_c' T_rc' − T_rc) / samples`.
-fn weighted_nll_host(logits: &[f32], targets: &Targets) -> (f32, Vec<f32>) {
-    let (w, width) = (targets.per_row(), targets.width);
-    let samples = targets.samples as f32;
-    let mut grad = vec![0.0; logits.len()];
-    let mut sum = 0.0f64;
-    for ((z, t), g) in logits
-        .chunks_exact(width)
-        .zip(w.chunks_exact(width))
-        .zip(grad.chunks_exact_mut(width))
-    {
-        let lse = softmax_row(z, g);
-        let total: f32 = t.iter().sum();
-        for ((g, &t), &z) in g.iter_mut().zip(t).zip(z) {
-            sum += f64::from(t * (z - lse));
-            *g = (*g * total - t) / samples;
-        }
-    }
-    ((-sum / f64::from(samples)) as f32, grad)
-}
-
-/// [`squared_error`] on host memory, with `∂L/∂V_r = (n_r · V_r − Σ R) / samples`.
-fn squared_error_host(values: &[f32], targets: &Targets) -> (f32, Vec<f32>) {
-    let samples = targets.samples as f32;
-    let mut sum = 0.0f64;
-    let grad = values
-        .iter()
-        .zip(targets.per_row().chunks_exact(3))
-        .map(|(&v, t)| {
-            let (count, ret, ret_sq) = (t[0], t[1], t[2]);
-            sum += f64::from(count * v * v - 2.0 * v * ret + ret_sq);
-            (count * v - ret) / samples
-        })
-        .collect();
-    ((sum / (2.0 * f64::from(samples))) as f32, grad)
 }

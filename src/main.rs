@@ -89,9 +89,9 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Time the training iteration on fixed cases, fast path beside the plain reference (one
-    /// run, a plain iteration after every fourth measured fast one, so both are timed at the
-    /// same stage of training on the same machine).
+    /// Time the training iteration on fixed cases, beside the per-sample reference
+    /// computation of the same updates (one run, a reference iteration after every fourth
+    /// measured one, so both are timed at the same stage of training).
     Bench {
         /// Measured iterations per case (after warm-up).
         #[arg(long, default_value_t = 20)]
@@ -101,9 +101,9 @@ enum Command {
         /// Only cases whose name contains this (e.g. "map2 z E=24").
         #[arg(long)]
         only: Option<String>,
-        /// Skip the plain path.
+        /// Skip the reference computation.
         #[arg(long)]
-        no_plain: bool,
+        no_reference: bool,
         #[arg(long, value_enum, default_value_t = Backend::Flex)]
         backend: Backend,
     },
@@ -152,9 +152,6 @@ struct TrainArgs {
     /// Continue the run in this folder from its latest checkpoint (other flags are ignored).
     #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out"])]
     resume: Option<PathBuf>,
-    /// Run the plain per-sample reference computation instead of the fast path.
-    #[arg(long)]
-    plain: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -202,9 +199,6 @@ fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
     }
     if let Some(v) = args.backend {
         config.backend = v;
-    }
-    if args.plain {
-        config.fast = false;
     }
     let out = args.out.unwrap_or_else(|| {
         let map = config
@@ -332,7 +326,7 @@ fn run(cli: Cli) -> sef::Result<()> {
             iterations,
             warmup,
             only,
-            no_plain,
+            no_reference,
             backend,
         } => {
             let cases: Vec<_> = sef::bench::default_cases()
@@ -349,7 +343,7 @@ fn run(cli: Cli) -> sef::Result<()> {
             let maps = std::path::Path::new("configs/maps");
             print!(
                 "{}",
-                sef::bench::run(&cases, maps, backend, warmup, iterations, !no_plain, |c| eprintln!(
+                sef::bench::run(&cases, maps, backend, warmup, iterations, !no_reference, |c| eprintln!(
                     "  {c}"
                 ))?
             );

@@ -6,7 +6,7 @@ use std::time::Instant;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, AgentTargets, Pass, UpdateLosses};
+use crate::agent::{Agent, AgentTargets, UpdateLosses};
 use crate::env::{DistanceField, Map, Oracle, StartSchedule};
 use crate::error::{Error, Result};
 use crate::losses::Layout;
@@ -134,11 +134,7 @@ pub fn iterate<R: Rng>(
         Error::Numerical(m) => Error::Numerical(format!("iteration {iteration}: {m}")),
         e => e,
     };
-    let pass = match params.layout {
-        Layout::PerRow => agent.fast_pass(),
-        Layout::PerSample => Pass::Plain,
-    };
-    let mut snapshot = agent.snapshot(pass).map_err(at_iteration)?;
+    let mut snapshot = agent.snapshot(params.layout).map_err(at_iteration)?;
     lap(&mut timing.snapshot);
 
     // Step 2: E episodes per task from the shared starts.

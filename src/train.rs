@@ -15,6 +15,7 @@ use crate::config::{Starts, TrainConfig};
 use crate::env::{DistanceField, Map, Oracle, StartSchedule, distance_fields};
 use crate::error::{Error, Result};
 use crate::io::{create_dir, write_atomic};
+use crate::losses::Layout;
 use crate::methods::{IterationLog, Method, Streams, World, iterate};
 use crate::zlearn::pairs;
 
@@ -59,6 +60,10 @@ pub struct Run {
     /// False for a run loaded from a model export (no optimizer state): training it further
     /// would not continue the original run.
     pub resumable: bool,
+    /// How the losses' targets are laid out: per row (training) or per sample, the
+    /// reference computation that `sef bench` and the tests compare training with. Not a
+    /// setting of the run: both give the same updates.
+    pub layout: Layout,
 }
 
 /// The seeded generator of one stream.
@@ -132,6 +137,7 @@ impl Run {
             curves: String::new(),
             zmaps: String::new(),
             resumable: true,
+            layout: Layout::PerRow,
         })
     }
 
@@ -156,7 +162,7 @@ impl Run {
             self.config.method,
             &mut self.agent,
             &world,
-            &self.config.iteration_params(),
+            &self.config.iteration_params(self.layout),
             it,
             streams,
         )?;

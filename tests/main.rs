@@ -4,6 +4,7 @@ mod sef_tests {
     pub mod cli;
     pub mod common;
     pub mod env;
+    pub mod equivalence;
     pub mod experiments;
     pub mod fuzz;
     pub mod learning;

@@ -95,7 +95,7 @@ fn map_show_writes_the_pictures() {
 }
 
 #[test]
-fn bench_times_both_paths_of_a_case() {
+fn bench_times_training_and_the_reference_of_a_case() {
     let o = sef(&["bench", "--only", "map1 z E=8", "--iterations", "4", "--warmup", "1"]);
     assert!(o.status.success(), "{}", text(&o));
     let t = text(&o);
@@ -104,10 +104,13 @@ fn bench_times_both_paths_of_a_case() {
         .find(|l| l.starts_with("| map1 z E=8 |"))
         .unwrap_or_else(|| panic!("no row for the case: {t}"));
     let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-    let (fast, plain): (f64, f64) = (cells[2].parse().unwrap(), cells[8].parse().unwrap());
-    assert!(fast > 0.0 && plain > 0.0, "{row}");
+    let (training, reference): (f64, f64) = (cells[2].parse().unwrap(), cells[8].parse().unwrap());
+    assert!(training > 0.0 && reference > 0.0, "{row}");
     // The ratio of the unrounded medians; the cells are rounded to 0.1 ms.
     let ratio: f64 = cells[9].trim_end_matches('x').parse().unwrap();
-    assert!((ratio - plain / fast).abs() <= 0.05 * plain / fast + 0.05, "{row}");
+    assert!(
+        (ratio - reference / training).abs() <= 0.05 * reference / training + 0.05,
+        "{row}"
+    );
     assert_eq!(t.lines().filter(|l| l.starts_with("| map")).count(), 1, "{t}");
 }

@@ -1,6 +1,7 @@
 //! Learning and reproducibility of whole runs.
 
 use super::common::{repo, weights};
+use sef::losses::Layout;
 use sef::{Method, Run, TrainConfig};
 
 fn config(method: Method, iterations: usize, seed: u64) -> TrainConfig {
@@ -24,12 +25,19 @@ fn curve(run: &mut Run) -> Vec<f32> {
     out
 }
 
-/// The curves of whole runs, trained side by side on their own threads, in `configs` order.
-fn curves_side_by_side(configs: Vec<TrainConfig>) -> Vec<Vec<f32>> {
+/// The curves of whole runs, trained side by side on their own threads, in `configs` order,
+/// with their losses' targets laid out by `layout`.
+fn curves_side_by_side(configs: Vec<TrainConfig>, layout: Layout) -> Vec<Vec<f32>> {
     std::thread::scope(|s| {
         let handles: Vec<_> = configs
             .into_iter()
-            .map(|cfg| s.spawn(move || curve(&mut Run::new(cfg).unwrap())))
+            .map(|cfg| {
+                s.spawn(move || {
+                    let mut run = Run::new(cfg).unwrap();
+                    run.layout = layout;
+                    curve(&mut run)
+                })
+            })
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     })
@@ -45,7 +53,7 @@ fn every_method_learns_the_gated_map() {
     // Measured over seeds 1-2: the last 50 iterations average 2-31 redundant steps against
     // 48.5-49 for the near-uniform initial policies.
     let iterations = 400;
-    let curves = curves_side_by_side(Method::ALL.map(|m| config(m, iterations, 1)).to_vec());
+    let curves = curves_side_by_side(Method::ALL.map(|m| config(m, iterations, 1)).to_vec(), Layout::PerRow);
     for (method, c) in Method::ALL.into_iter().zip(curves) {
         let (first, last) = (mean(&c[..10]), mean(&c[iterations - 50..]));
         assert!(
@@ -93,40 +101,39 @@ fn a_checkpoint_resumes_exactly() {
 }
 
 #[test]
-fn fast_and_plain_paths_learn_alike() {
-    // The same runs on the fast path and on the plain per-sample reference: map 1, `z` (the
-    // method with the most networks), 200 iterations of E = 8, seeds 1-2, all four side by
-    // side. Rounding differs between the paths, so the sampled actions part ways and the
-    // curves are compared in distribution: both paths learn (measured on the fast path:
-    // 48.8 redundant steps over the first 10 iterations, 43.6-44.0 over the last 50), and
-    // the means of their last 50 iterations agree within the spread between seeds plus one.
+fn training_and_the_reference_learn_alike() {
+    // The same runs trained as usual and by the per-sample reference: map 1, `z` (the method
+    // with the most networks), 200 iterations of E = 8, seeds 1-2. Rounding differs between
+    // the two, so the sampled actions part ways and the curves are compared in distribution:
+    // both learn (measured in training: 48.8 redundant steps over the first 10 iterations,
+    // 43.6-44.0 over the last 50), and the means of their last 50 iterations agree within
+    // the spread between seeds plus one.
     let iterations = 200;
-    let paths = [(true, 1), (true, 2), (false, 1), (false, 2)];
-    let configs = paths.map(|(fast, seed)| TrainConfig {
-        fast,
-        ..config(Method::Z, iterations, seed)
+    let configs = vec![config(Method::Z, iterations, 1), config(Method::Z, iterations, 2)];
+    let (training, reference) = std::thread::scope(|s| {
+        let reference = s.spawn(|| curves_side_by_side(configs.clone(), Layout::PerSample));
+        (
+            curves_side_by_side(configs.clone(), Layout::PerRow),
+            reference.join().unwrap(),
+        )
     });
-    let runs: Vec<(bool, Vec<f32>)> = paths
-        .iter()
-        .map(|&(fast, _)| fast)
-        .zip(curves_side_by_side(configs.to_vec()))
-        .collect();
     let last = |c: &[f32]| mean(&c[iterations - 50..]);
-    for (fast, c) in &runs {
+    for (name, c) in [("training", &training), ("reference", &reference)]
+        .iter()
+        .flat_map(|(n, cs)| cs.iter().map(move |c| (n, c)))
+    {
         assert!(
             last(c) < mean(&c[..10]) - 2.0,
-            "fast = {fast}: {:.1} -> {:.1}",
+            "{name}: {:.1} -> {:.1}",
             mean(&c[..10]),
             last(c)
         );
     }
-    let finals: Vec<f32> = runs.iter().map(|(_, c)| last(c)).collect();
-    let (fast, plain) = ((finals[0] + finals[1]) / 2.0, (finals[2] + finals[3]) / 2.0);
-    let spread = (finals[0] - finals[1]).abs().max((finals[2] - finals[3]).abs());
+    let finals = |cs: &[Vec<f32>]| -> Vec<f32> { cs.iter().map(|c| last(c)).collect() };
+    let (t, r) = (finals(&training), finals(&reference));
+    let spread = (t[0] - t[1]).abs().max((r[0] - r[1]).abs());
     assert!(
-        (fast - plain).abs() <= spread + 1.0,
-        "last 50 iterations: fast {:?} vs plain {:?}",
-        &finals[..2],
-        &finals[2..]
+        (mean(&t) - mean(&r)).abs() <= spread + 1.0,
+        "last 50 iterations: training {t:?} vs reference {r:?}"
     );
 }

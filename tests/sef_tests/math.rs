@@ -1,6 +1,6 @@
 //! The math pinned on tiny hand-made batches: GAE and returns, eqs. (3)-(4) for both
 //! variants, Z labels and weights of eqs. (6)-(9), the Z_c bound, TF1 RMSProp, the network
-//! init, and the fast path against the plain per-sample reference.
+//! init. (Computations held to each other are in `equivalence`.)
 
 use burn::module::Module;
 use burn::optim::GradientsParams;
@@ -9,15 +9,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::common::grid;
-use sef::agent::{Agent, AgentTargets, Pass};
 use sef::env::Oracle;
-use sef::losses::{Layout, Targets, WEIGHTED_NLL};
-use sef::nets::{FirstLayer, MlpConfig, OneHotRows};
+use sef::losses::{Layout, Targets, weighted_nll};
+use sef::nets::{MlpConfig, OneHotRows};
 use sef::optim::Tf1RmsProp;
 use sef::rollout::{ActionStats, Episode, Sample, returns_and_advantages, visited_cells};
 use sef::sharing::{ShareDecisions, Variant, build_batches, keeps_gradient, mixture};
 use sef::zlearn::{NON_SHARE, SHARE, ZAdvantage, ZSample, ZShare, pairs, z_cells, z_samples};
-use sef::{Backend, Method, Run, TrainConfig};
 
 fn close(a: f32, b: f32, tol: f32) -> bool {
     (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
@@ -255,11 +253,19 @@ fn per_row_targets_on_a_subset_of_rows() {
     t.push_class(3, 1, 1.0);
     let on = t.on_rows(&[1, 3, 4]);
     assert_eq!(on.samples(), 3);
-    let logits = [0.1, 0.2, 0.3, -0.4, 0.0, 0.0];
-    // The loss on the rows kept equals the loss on all rows with zero logits rows added.
-    let full_logits = [0.0, 0.0, 0.1, 0.2, 0.0, 0.0, 0.3, -0.4, 0.0, 0.0];
-    let (sub, sub_grad) = (WEIGHTED_NLL.host)(&logits, &on);
-    let (full, full_grad) = (WEIGHTED_NLL.host)(&full_logits, &t);
+    // The loss on the rows kept equals the loss on all rows with zero logits rows added, and
+    // so do the kept rows' gradients.
+    let device = Device::flex().autodiff();
+    let loss_and_grad = |logits: Vec<f32>, targets: &Targets| {
+        let n = logits.len() / 2;
+        let z = Tensor::<2>::from_data(burn::tensor::TensorData::new(logits, [n, 2]), &device).require_grad();
+        let loss = weighted_nll(z.clone(), targets);
+        let value: f32 = loss.clone().into_scalar();
+        let grad: Vec<f32> = z.grad(&loss.backward()).unwrap().into_data().try_to_vec().unwrap();
+        (value, grad)
+    };
+    let (sub, sub_grad) = loss_and_grad(vec![0.1, 0.2, 0.3, -0.4, 0.0, 0.0], &on);
+    let (full, full_grad) = loss_and_grad(vec![0.0, 0.0, 0.1, 0.2, 0.0, 0.0, 0.3, -0.4, 0.0, 0.0], &t);
     assert_eq!(sub, full);
     assert_eq!(
         &sub_grad[..4],
@@ -352,7 +358,7 @@ fn tf1_rmsprop_step_by_hand() {
     let mut ms = [1.0f32; 3];
     let mut expected: Vec<f32> = w0.iter().chain(&b0).copied().collect();
     for _ in 0..2 {
-        let loss = net.forward(&rows, FirstLayer::Dense).sum();
+        let loss = net.forward_reference(&rows).sum();
         let grads = GradientsParams::from_grads(loss.backward(), &net);
         net = optim.step(lr, net, grads);
         for (i, g) in [1.0f32, 1.0, 1.0].iter().enumerate() {
@@ -471,302 +477,4 @@ fn init_is_uniform_in_the_fan_in_bound_and_seeded() {
         assert!((var / (bound * bound / 3.0) - 1.0).abs() < 0.05, "layer {l} var {var}");
     }
     assert_eq!(a.num_params(), 324 * 256 + 256 + 256 * 256 + 256 + 256 * 8 + 8);
-}
-
-/// Every parameter's gradient in `grads`, layer by layer (weight, then bias as one row).
-fn grads_of(net: &sef::nets::Mlp, grads: &GradientsParams) -> Vec<Vec<f32>> {
-    net.layers
-        .iter()
-        .flat_map(|l| {
-            [
-                grads.get::<2>(l.weight.id).unwrap(),
-                grads.get::<1>(l.bias.as_ref().unwrap().id).unwrap().unsqueeze_dim(0),
-            ]
-        })
-        .map(|g: Tensor<2>| g.into_data().try_to_vec::<f32>().unwrap())
-        .collect()
-}
-
-/// The largest difference of two gradients, against the tolerance `rel` of the larger's scale.
-fn assert_same_gradient(a: &[f32], b: &[f32], rel: f32, what: &str) {
-    assert_eq!(a.len(), b.len(), "{what}: lengths");
-    let scale = b.iter().fold(0.0f32, |m, x| m.max(x.abs()));
-    let diff = a.iter().zip(b).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
-    assert!(
-        diff <= rel * scale.max(1e-3),
-        "{what}: gradient differs by {diff} (scale {scale})"
-    );
-}
-
-/// Both fast passes (per-row targets: the host pass and Burn's graph with the lookup) against
-/// the plain per-sample computation, on the same batch, for every network of every method.
-fn fast_equals_plain(backend: Backend) {
-    for method in Method::ALL {
-        let config = TrainConfig {
-            map: super::common::repo("configs/maps/map2.toml"),
-            method,
-            rollouts: 4,
-            iterations: 3,
-            hidden: vec![64, 64],
-            backend,
-            ..TrainConfig::default()
-        };
-        let mut run = Run::new(config).unwrap();
-        // Warm the networks up so Z and π are not at their init.
-        run.step().unwrap();
-        run.step().unwrap();
-        let agent: &mut Agent = &mut run.agent;
-        assert_eq!(agent.fast_pass(), Pass::Host, "{backend} is a host backend");
-        let mut fast_targets = agent.targets(Layout::PerRow);
-        let mut plain_targets = agent.targets(Layout::PerSample);
-        // The same random batch into both layouts: π and Z get weighted classes, V returns.
-        // Rows are drawn from half the cells, so the host pass also skips rows without samples.
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let n_cells = run.map.cells.len();
-        let n_task_rows = agent.n_task_rows();
-        let policy = fast_targets
-            .policy
-            .iter_mut()
-            .zip(plain_targets.policy.iter_mut())
-            .map(|p| (p, n_task_rows, 8));
-        let z = fast_targets
-            .z
-            .iter_mut()
-            .zip(plain_targets.z.iter_mut())
-            .map(|p| (p, n_cells, 2));
-        for ((ft, pt), rows, classes) in policy.chain(z) {
-            for _ in 0..500 {
-                let (row, class, w) = (
-                    rng.random_range(0..rows / 2),
-                    rng.random_range(0..classes),
-                    rng.random_range(-1.0..1.0),
-                );
-                ft.push_class(row, class, w);
-                pt.push_class(row, class, w);
-            }
-        }
-        for (ft, pt) in fast_targets.value.iter_mut().zip(&mut plain_targets.value) {
-            for _ in 0..500 {
-                let (row, r) = (rng.random_range(0..n_task_rows / 2), rng.random_range(-1.0..1.0));
-                ft.push_return(row, r);
-                pt.push_return(row, r);
-            }
-        }
-        // V and Z are evaluated on the rows with targets only, as an iteration does: the cells
-        // of each task whose (task, cell) row is in the first half, and every pair's first
-        // half of the cells.
-        let n_tasks = run.map.n_tasks();
-        let value_cells: Vec<Vec<usize>> = (0..n_tasks)
-            .map(|k| (0..n_cells).filter(|&c| agent.row(k, c) < n_task_rows / 2).collect())
-            .collect();
-        let z_cells = vec![(0..n_cells / 2).collect::<Vec<usize>>(); agent.z.len()];
-        // Each pass's tables (π everywhere, V and Z(share) where evaluated) and gradients.
-        let mut gradients = |pass: Pass, targets: &AgentTargets| {
-            let mut snapshot = agent.snapshot(pass).unwrap();
-            agent.evaluate_values(&mut snapshot, &value_cells).unwrap();
-            agent.evaluate_shares(&mut snapshot, &z_cells).unwrap();
-            let v = value_cells
-                .iter()
-                .enumerate()
-                .flat_map(|(k, cells)| cells.iter().map(move |&c| (k, c)));
-            let z = z_cells
-                .iter()
-                .enumerate()
-                .flat_map(|(p, cells)| cells.iter().map(move |&c| (p, c)));
-            let tables: Vec<f32> = (snapshot.pi.iter().flatten().flatten().copied())
-                .chain(v.map(|(k, c)| snapshot.v[k][c]))
-                .chain(z.map(|(p, c)| snapshot.z_share[p][c]))
-                .collect();
-            assert!(
-                tables.iter().all(|x| x.is_finite()),
-                "{method} {pass:?}: tables evaluated"
-            );
-            (tables, agent.gradients(snapshot, targets).unwrap())
-        };
-        let (plain_tables, plain) = gradients(Pass::Plain, &plain_targets);
-        let (host_tables, host) = gradients(Pass::Host, &fast_targets);
-        let (graph_tables, graph) = gradients(Pass::Graph, &fast_targets);
-        for (pass, tables) in [("host", &host_tables), ("graph", &graph_tables)] {
-            assert_same_gradient(tables, &plain_tables, 1e-5, &format!("{method} {pass} snapshot tables"));
-        }
-        let names: Vec<String> = agent.all().map(|t| t.name.clone()).collect();
-        for (pass, fast) in [("host", host), ("graph", graph)] {
-            for (((trained, name), f), p) in agent.all().zip(&names).zip(&fast).zip(&plain) {
-                let ((fv, fg), (pv, pg)) = (f.as_ref().unwrap(), p.as_ref().unwrap());
-                assert!(close(*fv, *pv, 1e-5), "{method} {pass} {name}: loss {fv} vs {pv}");
-                for (gf, gp) in grads_of(&trained.net, fg).iter().zip(grads_of(&trained.net, pg)) {
-                    assert_same_gradient(gf, &gp, 1e-5, &format!("{method} {pass} {name}"));
-                }
-            }
-        }
-    }
-}
-
-#[test]
-fn fast_path_equals_plain_on_flex() {
-    fast_equals_plain(Backend::Flex);
-}
-
-#[test]
-fn fast_path_equals_plain_on_ndarray() {
-    fast_equals_plain(Backend::Ndarray);
-}
-
-/// The first iteration on `backend` from seed 0: every network's loss, and every weight after
-/// the step (a monotone function of the gradient under RMSProp's first step).
-fn first_iteration(backend: Backend) -> (Vec<f32>, Vec<f32>) {
-    let config = TrainConfig {
-        map: super::common::repo("configs/maps/map1.toml"),
-        method: Method::Z,
-        rollouts: 4,
-        iterations: 1,
-        backend,
-        ..TrainConfig::default()
-    };
-    let mut run = Run::new(config).unwrap();
-    let log = run.step().unwrap();
-    let losses = log
-        .losses
-        .policy
-        .iter()
-        .chain(&log.losses.value)
-        .chain(&log.losses.z)
-        .copied()
-        .collect();
-    (losses, super::common::weights(&run))
-}
-
-/// Losses agree to 1e-4 relative; updated weights to 1e-5 absolute (a step is about lr = 0.005
-/// times a unit-scale ratio, so this checks the gradients to about 0.2%).
-fn assert_same_first_iteration(a: Backend, b: Backend) {
-    let ((la, wa), (lb, wb)) = (first_iteration(a), first_iteration(b));
-    for (x, y) in la.iter().zip(&lb) {
-        assert!(close(*x, *y, 1e-4), "{a} vs {b}: loss {x} vs {y}");
-    }
-    let diff = wa.iter().zip(&wb).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
-    assert!(diff < 1e-5, "{a} vs {b}: weights after one step differ by {diff}");
-}
-
-#[test]
-fn flex_and_ndarray_agree_on_the_first_iteration() {
-    assert_same_first_iteration(Backend::Flex, Backend::Ndarray);
-}
-
-/// Runs with `--features wgpu` (e.g. on lavapipe) or `--features cuda`; `SEF_GPU_BACKEND=cuda`
-/// picks CUDA when both are compiled in.
-#[cfg(any(feature = "wgpu", feature = "cuda"))]
-#[test]
-fn gpu_backend_agrees_with_flex_on_the_first_iteration() {
-    let gpu = match std::env::var("SEF_GPU_BACKEND").as_deref() {
-        Ok("cuda") => Backend::Cuda,
-        _ if cfg!(feature = "wgpu") => Backend::Wgpu,
-        _ => Backend::Cuda,
-    };
-    assert_same_first_iteration(Backend::Flex, gpu);
-}
-
-#[test]
-fn tensors_round_trip_through_the_lookup() {
-    // The lookup first layer is the same function as the dense product, for 1 and 2 hot slots.
-    let device = Device::flex();
-    let net = MlpConfig {
-        d_input: 10,
-        hidden: vec![4],
-        d_output: 3,
-    }
-    .init(&device, &mut ChaCha8Rng::seed_from_u64(2));
-    for rows in [
-        OneHotRows {
-            active: vec![0, 3, 9, 3],
-            per_row: 1,
-        },
-        OneHotRows {
-            active: vec![0, 8, 3, 9],
-            per_row: 2,
-        },
-    ] {
-        let a: Vec<f32> = net.forward(&rows, FirstLayer::Dense).into_data().try_to_vec().unwrap();
-        let b: Vec<f32> = net.forward(&rows, FirstLayer::Lookup).into_data().try_to_vec().unwrap();
-        assert!(a.iter().zip(&b).all(|(x, y)| close(*x, *y, 1e-6)), "{a:?} vs {b:?}");
-    }
-}
-
-fn grad_of<const D: usize>(param: &Tensor<D>, grads: &burn::tensor::Gradients) -> Vec<f32> {
-    param.grad(grads).unwrap().into_data().try_to_vec().unwrap()
-}
-
-/// The host pass (forward with the lookup, backward written out) against Burn's autodiff of
-/// the dense one-hot product, for one to three hidden layers, one and two hot slots, repeated
-/// rows and rows with a zero output gradient; and the parameters come back as they went.
-fn host_pass_equals_autodiff(device: Device) {
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
-    for (hidden, per_row) in [(vec![7], 1), (vec![16, 16], 1), (vec![16, 16], 2), (vec![5, 9, 6], 2)] {
-        let d_input = 12;
-        let mut net = MlpConfig {
-            d_input,
-            hidden,
-            d_output: 3,
-        }
-        .init(&device, &mut rng);
-        let n_rows = 9;
-        let active: Vec<usize> = (0..n_rows)
-            .flat_map(|r| {
-                // Row 4 repeats row 1; with two slots the second is in the upper half.
-                let base = if r == 4 { 1 } else { r };
-                (0..per_row).map(move |slot| (base + 5 * slot) % d_input)
-            })
-            .collect();
-        let rows = OneHotRows { active, per_row };
-        // Rows 2 and 6 get no gradient.
-        let d_out: Vec<f32> = (0..n_rows * 3)
-            .map(|i| {
-                if [2, 6].contains(&(i / 3)) {
-                    0.0
-                } else {
-                    rng.random_range(-1.0..1.0)
-                }
-            })
-            .collect();
-        let before: Vec<Vec<f32>> = net
-            .layers
-            .iter()
-            .map(|l| l.weight.val().into_data().try_to_vec::<f32>().unwrap())
-            .collect();
-        let ids: Vec<_> = net.layers.iter().map(|l| l.weight.id).collect();
-
-        let acts = net.with_host_layers(|layers| sef::hostmlp::forward(layers, &rows));
-        let host_grads = net.with_host_layers(|layers| sef::hostmlp::backward(layers, &rows, &acts, &d_out));
-
-        let out = net.forward(&rows, FirstLayer::Dense);
-        let reference: Vec<f32> = out.clone().into_data().try_to_vec::<f32>().unwrap();
-        assert_same_gradient(acts.output(), &reference, 1e-6, "forward");
-        let weights = Tensor::<2>::from_data(burn::tensor::TensorData::new(d_out.clone(), [n_rows, 3]), &device);
-        let grads = (out * weights).sum().backward();
-        for (l, (layer, host)) in net.layers.iter().zip(&host_grads).enumerate() {
-            let w = grad_of(&layer.weight.val(), &grads);
-            let b = grad_of(&layer.bias.as_ref().unwrap().val(), &grads);
-            assert_same_gradient(&host.weight, &w, 1e-5, &format!("layer {l} weight"));
-            assert_same_gradient(&host.bias, &b, 1e-5, &format!("layer {l} bias"));
-        }
-        // The round trips left every parameter as it was, with its id and its gradient tracking.
-        let after: Vec<Vec<f32>> = net
-            .layers
-            .iter()
-            .map(|l| l.weight.val().into_data().try_to_vec::<f32>().unwrap())
-            .collect();
-        assert_eq!(before, after);
-        assert_eq!(ids, net.layers.iter().map(|l| l.weight.id).collect::<Vec<_>>());
-        assert!(net.layers.iter().all(|l| l.weight.val().is_require_grad()));
-    }
-}
-
-#[test]
-fn host_pass_equals_autodiff_on_flex() {
-    host_pass_equals_autodiff(Device::flex().autodiff());
-}
-
-#[test]
-#[allow(deprecated)]
-fn host_pass_equals_autodiff_on_ndarray() {
-    host_pass_equals_autodiff(Device::ndarray().autodiff());
 }

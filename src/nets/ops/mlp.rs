@@ -1,21 +1,27 @@
-//! The fast path's MLP pass on host memory (CPU backends): the forward over every input row
-//! with the activations kept, and the backward written out, calling the GEMM kernel Burn's
-//! flex backend uses into buffers of our own.
+//! The one-hot MLP op: its forward over every input row and its backward written out,
+//! calling the GEMM kernel Burn's flex backend uses, into buffers of our own.
 //!
-//! Why: at these sizes (a few hundred rows, 256 wide) a Burn op costs about as much in
-//! allocation, zeroing, copies and graph bookkeeping as in arithmetic. Here each layer is
-//! one product into an uninitialised buffer and one pass for bias and ReLU, there is no
-//! graph, and the backward pass runs only on the rows whose loss gradient is non-zero (cells
-//! no sample of the batch visited add exactly nothing). The math is Burn's `Linear`/`Relu`
-//! chain; tests compare the gradients with Burn's autodiff of the dense product and with the
-//! plain per-sample loss.
+//! Why an op of our own: at these sizes (a few hundred rows, 256 wide) a chain of stock Burn
+//! ops costs about as much in allocation, zeroing, copies and graph nodes as in arithmetic.
+//! Here the whole network is one autodiff node; each layer is one product into an
+//! uninitialised buffer and one pass for bias and ReLU, the first layer is a row lookup (a
+//! one-hot input times a matrix), and the backward pass runs only on the rows whose loss
+//! gradient is non-zero (cells no sample of the batch visited add exactly nothing). The math
+//! is Burn's `Linear`/`Relu` chain; tests hold the op's outputs and gradients to Burn's
+//! autodiff of that chain.
 //!
 //! Layout: every matrix is row-major; a layer's weight is `[fan_in, fan_out]` (Burn's
 //! `Linear`), and `x·W + b` maps a row of width fan_in to one of width fan_out.
 
 use std::borrow::Cow;
+use std::sync::Arc;
 
-use crate::nets::OneHotRows;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops};
+use burn::backend::tensor::FloatTensor;
+
+use super::{HostBackend, OneHotRows};
 
 /// One fully connected layer's parameters, borrowed from host memory.
 #[derive(Clone, Copy, Debug)]
@@ -26,23 +32,11 @@ pub struct Layer<'a> {
     pub fan_out: usize,
 }
 
-/// The outputs of every layer on every row: ReLU'd for hidden layers, raw for the last.
+/// The outputs of every layer on every row: ReLU'd for the hidden layers, raw for the last.
 #[derive(Clone, Debug)]
 pub struct Activations {
-    pub rows: usize,
-    layers: Vec<Vec<f32>>,
-}
-
-impl Activations {
-    /// The network's raw outputs, `[rows, d_output]`.
-    pub fn output(&self) -> &[f32] {
-        self.layers.last().expect("a network has at least one layer")
-    }
-
-    /// The number of outputs per row.
-    pub fn width(&self) -> usize {
-        self.output().len() / self.rows.max(1)
-    }
+    pub hidden: Vec<Vec<f32>>,
+    pub output: Vec<f32>,
 }
 
 /// The gradient of one layer's weight and bias.
@@ -195,9 +189,10 @@ pub fn forward(layers: &[Layer], rows: &OneHotRows) -> Activations {
         add_bias(&mut y, layer.bias, l < last);
         outputs.push(y);
     }
+    let output = outputs.pop().expect("a network has at least one layer");
     Activations {
-        rows: n,
-        layers: outputs,
+        hidden: outputs,
+        output,
     }
 }
 
@@ -222,11 +217,17 @@ fn gather(x: &[f32], w: usize, live: &[usize]) -> Vec<f32> {
 
 /// The gradient of every layer's weight and bias given `d_output`, the loss gradient with
 /// respect to the outputs (`[rows, d_output]`), at the parameters `forward` ran with.
-pub fn backward(layers: &[Layer], rows: &OneHotRows, acts: &Activations, d_output: &[f32]) -> Vec<LayerGrad> {
+pub fn backward(layers: &[Layer], rows: &OneHotRows, hidden: &[Vec<f32>], d_output: &[f32]) -> Vec<LayerGrad> {
+    let n = rows.len();
     let d_out = layers.last().expect("a network has at least one layer").fan_out;
-    assert_eq!(d_output.len(), acts.rows * d_out, "backward: d_output shape");
+    assert_eq!(d_output.len(), n * d_out, "backward: d_output shape");
+    assert_eq!(
+        hidden.len() + 1,
+        layers.len(),
+        "backward: one activation per hidden layer"
+    );
     // Rows with an all-zero output gradient contribute exactly zero to every gradient.
-    let live: Vec<usize> = (0..acts.rows)
+    let live: Vec<usize> = (0..n)
         .filter(|&r| d_output[r * d_out..(r + 1) * d_out].iter().any(|&g| g != 0.0))
         .collect();
     let m = live.len();
@@ -249,8 +250,8 @@ pub fn backward(layers: &[Layer], rows: &OneHotRows, acts: &Activations, d_outpu
             }
             weight
         } else {
-            let below = &acts.layers[l - 1];
-            let input: Cow<[f32]> = if m == acts.rows {
+            let below = &hidden[l - 1];
+            let input: Cow<[f32]> = if m == n {
                 Cow::Borrowed(below)
             } else {
                 Cow::Owned(gather(below, fan_in, &live))
@@ -289,4 +290,66 @@ pub fn backward(layers: &[Layer], rows: &OneHotRows, acts: &Activations, d_outpu
     }
     grads.reverse();
     grads
+}
+
+/// The layers over the host memory of `params` (weight, bias, weight, bias, ...).
+fn layers<'a>(params: &'a [Cow<'a, [f32]>], shapes: &[[usize; 2]]) -> Vec<Layer<'a>> {
+    params
+        .chunks_exact(2)
+        .zip(shapes)
+        .map(|(p, &[fan_in, fan_out])| Layer {
+            weight: &p[0],
+            bias: &p[1],
+            fan_in,
+            fan_out,
+        })
+        .collect()
+}
+
+/// Each weight's `[fan_in, fan_out]`.
+fn shapes<B: HostBackend>(params: &[FloatTensor<B>]) -> Vec<[usize; 2]> {
+    params.chunks_exact(2).map(|p| B::dims2(&p[0])).collect()
+}
+
+/// The network's outputs on `rows` and every layer's activations.
+pub(super) fn forward_host<B: HostBackend>(params: &[FloatTensor<B>], rows: &OneHotRows) -> Activations {
+    let shapes = shapes::<B>(params);
+    let host: Vec<Cow<[f32]>> = params.iter().map(B::host).collect();
+    forward(&layers(&host, &shapes), rows)
+}
+
+/// What the backward pass needs of a forward pass: the parameters it ran with (shared, not
+/// copied), the input rows and the hidden activations.
+#[derive(Clone, Debug)]
+pub(super) struct Tape<B: HostBackend> {
+    pub params: Vec<FloatTensor<B>>,
+    pub rows: Arc<OneHotRows>,
+    pub hidden: Arc<Vec<Vec<f32>>>,
+}
+
+/// The op's backward: the written-out MLP backward from the outputs' gradient, registered
+/// on each weight and bias that requires one.
+#[derive(Debug)]
+pub(super) struct MlpBackward;
+
+impl<B: HostBackend, const N: usize> Backward<B, N> for MlpBackward {
+    type State = Tape<B>;
+
+    fn backward(self, ops: Ops<Self::State, N>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let d_output = grads.consume::<B>(&ops.node);
+        let tape = ops.state;
+        let shapes = shapes::<B>(&tape.params);
+        let host: Vec<Cow<[f32]>> = tape.params.iter().map(B::host).collect();
+        let layer_grads = backward(&layers(&host, &shapes), &tape.rows, &tape.hidden, &B::host(&d_output));
+        let device = B::host_device(&d_output);
+        let parents = ops.parents.chunks_exact(2);
+        for ((parents, g), [fan_in, fan_out]) in parents.zip(layer_grads).zip(shapes) {
+            if let Some(node) = &parents[0] {
+                grads.register::<B>(node.id, B::from_host(g.weight, &[fan_in, fan_out], &device));
+            }
+            if let Some(node) = &parents[1] {
+                grads.register::<B>(node.id, B::from_host(g.bias, &[fan_out], &device));
+            }
+        }
+    }
 }
