@@ -172,8 +172,8 @@ pub fn flop_floor(run: &Run) -> f64 {
     flops
 }
 
-/// Single-core f32 GEMM peak of this project's machine kind (AVX-512 Xeon, measured;
-/// `shared/spec/burn-notes.md`), the yardstick of the floor's time.
+/// Single-core f32 GEMM peak of this project's machine kind (2 vCPU AVX-512 Xeon, measured
+/// with flex's gemm: docs/performance.md), the yardstick of the floor's time.
 pub const GEMM_PEAK_GFLOPS: f64 = 150.0;
 
 /// Runs the cases and returns the table (Markdown).

@@ -47,7 +47,7 @@ fn code(groups: &[Vec<usize>], n: usize) -> u64 {
 
 #[test]
 fn regions_decode_to_the_legends_codes_and_counts() {
-    // (map, letter, code, cells) from the legends of shared/maps.
+    // (map, letter, code, cells): the authors' region codes (docs/spec.md §1.3) per letter.
     let legend = [
         ("map1", 'S', 15, 140),
         ("map1", 'n', 9, 55),
@@ -338,14 +338,14 @@ fn bad_maps_are_rejected_with_clear_messages() {
 }
 
 #[test]
-fn the_readme_map_example_is_a_valid_map() {
-    let readme = std::fs::read_to_string(repo("README.md")).unwrap();
+fn the_documented_map_example_is_a_valid_map() {
+    let readme = std::fs::read_to_string(repo("docs/maps.md")).unwrap();
     let start = readme
         .find("```toml\nname = \"corridor\"")
-        .expect("the README has the map example")
+        .expect("docs/maps.md has the map example")
         + "```toml\n".len();
     let text = &readme[start..start + readme[start..].find("```").unwrap()];
-    let map = sef::env::Map::parse(text, "README.md").unwrap();
+    let map = sef::env::Map::parse(text, "docs/maps.md").unwrap();
     assert_eq!((map.n_tasks(), map.cells.len()), (2, 11));
     let r = map.regions.as_ref().unwrap();
     assert!(r.shares(cell(&map, 3, 2), 0, 1) && !r.shares(map.goals[0], 0, 1));
