@@ -186,8 +186,42 @@ fn iteration(c: &mut Criterion) {
     g.finish();
 }
 
+/// The fixed cost of one training step through Burn's graph, on a network so small that
+/// its arithmetic is nothing: the MLP op's node, the loss op's node, `backward()`, the
+/// gradients' move into `GradientsParams` and the optimizer's step with the parameters'
+/// re-registration as graph leaves.
+fn step_overhead(c: &mut Criterion) {
+    let device = Device::flex().autodiff();
+    let mut net = Some(
+        MlpConfig {
+            d_input: 8,
+            hidden: vec![4, 4],
+            d_output: N_ACTIONS,
+        }
+        .init(&device, &mut ChaCha8Rng::seed_from_u64(5)),
+    );
+    let rows = Arc::new(OneHotRows {
+        active: (0..8).collect(),
+        per_row: 1,
+    });
+    let mut targets = Targets::new(Layout::PerRow, 8, N_ACTIONS);
+    for r in 0..8 {
+        targets.push_class(r, r % N_ACTIONS, 0.5);
+    }
+    let mut optim = sef::optim::OptimizerKind::Tf1Rmsprop.build();
+    c.bench_function("one training step of a tiny network (fixed cost)", |b| {
+        b.iter(|| {
+            let n = net.take().expect("the network");
+            let loss = weighted_nll(n.forward(&rows), &targets);
+            let grads = GradientsParams::from_grads(loss.backward(), &n);
+            net = Some(optim.step(0.005, n, grads));
+        })
+    });
+}
+
 criterion_group!(
     kernels,
+    step_overhead,
     snapshot_forward,
     loss_and_backward,
     rmsprop,
