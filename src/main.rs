@@ -20,9 +20,9 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
     about = "Sharing Experience Framework (Vuong et al., IJCAI-19) for multi-task RL"
 )]
 struct Cli {
-    /// Threads for tensor operations within a run (flex's rayon pool). One per run is fastest
-    /// at sef's sizes (measured: map2 z E=24 13 ms/it with 1 thread, 29 ms/it with 2);
-    /// experiments use the cores for parallel runs instead.
+    /// Threads for tensor operations within a run (flex's thread pool). One per run is the
+    /// fastest at sef's sizes (docs/performance.md); experiments use the cores for parallel
+    /// runs instead.
     #[arg(long, global = true, default_value_t = 1)]
     threads: usize,
     #[command(subcommand)]
@@ -46,11 +46,13 @@ enum Command {
         /// Run only shard I of N (0-based), e.g. --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT.
         #[arg(long)]
         shard: Option<Shard>,
+        /// No progress bars.
         #[arg(long)]
         quiet: bool,
     },
     /// Aggregate runs into figures, tables and report.md (several folders merge, e.g. shards).
     Report {
+        /// Experiment or run folders to aggregate.
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
         /// Where to write (default: the first folder).
@@ -59,6 +61,7 @@ enum Command {
     },
     /// Evaluate a checkpoint's policies (a run folder or a checkpoint folder).
     Eval {
+        /// A run folder or its checkpoint folder (or a model folder from `sef export`).
         #[arg(long)]
         checkpoint: PathBuf,
         /// Episodes per task from random starts (default 100); see --every-cell.
@@ -70,22 +73,28 @@ enum Command {
         /// Take the most likely action instead of sampling.
         #[arg(long)]
         greedy: bool,
+        /// Seed of the evaluation's starts and sampled actions.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Backend to evaluate on (default: the one the run trained on).
         #[arg(long, value_enum)]
         backend: Option<Backend>,
     },
     /// Write a run's networks as a small model folder (half precision, no optimizer state).
     Export {
+        /// A run folder or its checkpoint folder.
         #[arg(long)]
         checkpoint: PathBuf,
+        /// The model folder to write.
         #[arg(long)]
         out: PathBuf,
     },
     /// Draw each task policy's most likely action per cell.
     ShowPolicy {
+        /// A run folder, its checkpoint folder or a model folder.
         #[arg(long)]
         checkpoint: PathBuf,
+        /// Folder for policy.png and policy.svg.
         #[arg(long)]
         out: PathBuf,
     },
@@ -96,6 +105,7 @@ enum Command {
         /// Measured iterations per case (after warm-up).
         #[arg(long, default_value_t = 20)]
         iterations: usize,
+        /// Unmeasured iterations before the measured ones.
         #[arg(long, default_value_t = 3)]
         warmup: usize,
         /// Only cases whose name contains this (e.g. "map2 z E=24").
@@ -104,6 +114,7 @@ enum Command {
         /// Skip the reference computation.
         #[arg(long)]
         no_reference: bool,
+        /// Backend to time.
         #[arg(long, value_enum, default_value_t = Backend::Flex)]
         backend: Backend,
     },
@@ -119,10 +130,15 @@ enum Command {
 #[derive(Subcommand)]
 enum MapCommand {
     /// Validate a map and print its summary.
-    Check { file: PathBuf },
+    Check {
+        /// The map file (TOML).
+        file: PathBuf,
+    },
     /// Render the map, its oracle regions and distance fields as PNG and SVG.
     Show {
+        /// The map file (TOML).
         file: PathBuf,
+        /// Folder for the pictures.
         #[arg(long, default_value = "artifacts/maps")]
         out: PathBuf,
     },
@@ -133,24 +149,32 @@ struct TrainArgs {
     /// A TOML config with any hyper-parameter (flags override it).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The map file [default: configs/maps/map1.toml].
     #[arg(long)]
     map: Option<PathBuf>,
+    /// The method to train [default: z].
     #[arg(long, value_enum)]
     method: Option<Method>,
-    /// Episodes per task per iteration (E).
+    /// Episodes per task per iteration, E [default: 8].
     #[arg(long)]
     rollouts: Option<usize>,
+    /// Iterations to train [default: 1000].
     #[arg(long)]
     iterations: Option<usize>,
+    /// Seed of every random number of the run (weights, starts, actions, share draws) [default: 0].
     #[arg(long)]
     seed: Option<u64>,
+    /// Burn backend [default: flex].
     #[arg(long, value_enum)]
     backend: Option<Backend>,
+    /// Write a checkpoint every K iterations, and at the end [default: 100].
+    #[arg(long, value_name = "K")]
+    checkpoint_every: Option<usize>,
     /// Output folder (default: artifacts/runs/<map>-<method>-e<E>-s<seed>).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Continue the run in this folder from its latest checkpoint (other flags are ignored).
-    #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out"])]
+    #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out", "checkpoint_every"])]
     resume: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
@@ -199,6 +223,9 @@ fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
     }
     if let Some(v) = args.backend {
         config.backend = v;
+    }
+    if let Some(v) = args.checkpoint_every {
+        config.checkpoint_every = v;
     }
     let out = args.out.unwrap_or_else(|| {
         let map = config

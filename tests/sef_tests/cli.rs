@@ -114,3 +114,84 @@ fn bench_times_training_and_the_reference_of_a_case() {
     );
     assert_eq!(t.lines().filter(|l| l.starts_with("| map")).count(), 1, "{t}");
 }
+
+#[test]
+fn train_help_names_every_flag_with_the_config_defaults() {
+    let o = sef(&["train", "--help"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    let d = sef::TrainConfig::default();
+    for (flag, default) in [
+        ("--map", d.map.display().to_string()),
+        ("--method", d.method.to_string()),
+        ("--rollouts", d.rollouts.to_string()),
+        ("--iterations", d.iterations.to_string()),
+        ("--seed", d.seed.to_string()),
+        ("--backend", d.backend.to_string()),
+        ("--checkpoint-every", d.checkpoint_every.to_string()),
+    ] {
+        // The flag's help paragraph: from the flag to the next blank line.
+        let at = t
+            .find(&format!("      {flag} "))
+            .unwrap_or_else(|| panic!("{flag} in {t}"));
+        let help = &t[at..at + t[at..].find("\n\n").unwrap_or(t.len() - at)];
+        assert!(
+            help.contains(&format!("[default: {default}]")),
+            "{flag} should show the config's default {default}: {help}"
+        );
+    }
+    // Every flag of every command has a line of help.
+    for command in [
+        &["train"][..],
+        &["experiment"],
+        &["report"],
+        &["eval"],
+        &["export"],
+        &["show-policy"],
+        &["bench"],
+        &["map", "check"],
+        &["map", "show"],
+    ] {
+        let mut args = command.to_vec();
+        args.push("--help");
+        let t = text(&sef(&args));
+        let lines: Vec<&str> = t.lines().collect();
+        for (i, line) in lines.iter().enumerate() {
+            let trimmed = line.trim_start();
+            let is_flag = trimmed.starts_with("--") || trimmed.starts_with("-h") || trimmed.starts_with('<');
+            if is_flag && line.starts_with("  ") {
+                let same_line = trimmed.split("  ").filter(|s| !s.trim().is_empty()).count() > 1;
+                let next_line = lines.get(i + 1).is_some_and(|l| l.starts_with("          "));
+                assert!(same_line || next_line, "{command:?}: no help for `{trimmed}`:\n{t}");
+            }
+        }
+    }
+}
+
+#[test]
+fn checkpoint_every_flag_reaches_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = sef(&[
+        "train",
+        "--map",
+        "configs/maps/map1.toml",
+        "--method",
+        "independent",
+        "--iterations",
+        "3",
+        "--rollouts",
+        "2",
+        "--checkpoint-every",
+        "2",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(config.contains("checkpoint_every = 2"), "{config}");
+    let o = sef(&["train", "--checkpoint-every", "0", "--iterations", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("checkpoint_every"), "{}", text(&o));
+}
