@@ -14,7 +14,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use criterion::{BatchSize, Criterion, criterion_group};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sef::env::{Map, N_ACTIONS};
+use sef::env::{Map, N_ACTIONS, Rules};
 use sef::losses::{Layout, Targets, weighted_nll};
 use sef::nets::ops::stock;
 use sef::nets::{Mlp, MlpConfig, OneHotRows};
@@ -143,7 +143,7 @@ fn rollouts(c: &mut Criterion) {
         b.iter(|| {
             let mut steps = 0;
             for start in 0..24 {
-                let ep = run_episode(&map, 0, start * 7 % map.cells.len(), |cell| {
+                let ep = run_episode(&map, &Rules::default(), 0, start * 7 % map.cells.len(), |cell| {
                     sample_action(&uniform[cell], &mut rng)
                 });
                 steps += ep.len();

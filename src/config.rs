@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::AgentConfig;
 use crate::backend::Backend;
-use crate::env::OracleSource;
+use crate::env::{OracleSource, Rules};
 use crate::error::{Error, Result, read_text};
 use crate::losses::Layout;
 use crate::methods::{IterationParams, Method};
@@ -24,6 +24,10 @@ pub enum Starts {
     /// The authors' fixed table named by the map file (exact replication).
     Table,
 }
+
+/// The longest episode a config may ask for: far beyond any grid's need, and small enough
+/// that an iteration's samples stay countable.
+const MAX_STEPS_LIMIT: usize = 100_000;
 
 /// Everything a training run needs; the file form of `sef train`'s flags.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -59,6 +63,13 @@ pub struct TrainConfig {
     pub starts: Starts,
     /// Where the oracle's decisions come from.
     pub oracle: OracleSource,
+    /// The most actions an episode takes (the paper's L = 50). A map whose shortest paths
+    /// come near it needs more (`sef map check` warns).
+    pub max_steps: usize,
+    /// Reward of every step that does not reach the task's goal.
+    pub step_reward: f32,
+    /// Reward of the step that reaches the task's goal (the episode ends).
+    pub goal_reward: f32,
     /// Write a checkpoint every this many iterations (and at the end).
     pub checkpoint_every: usize,
     /// Record Z's share probabilities on every cell every this many iterations (Figs. 4-6).
@@ -67,6 +78,7 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
+        let rules = Rules::default();
         TrainConfig {
             map: PathBuf::from("configs/maps/map1.toml"),
             method: Method::Z,
@@ -88,6 +100,9 @@ impl Default for TrainConfig {
             z_advantage: ZAdvantage::Sum,
             starts: Starts::Seeded,
             oracle: OracleSource::Auto,
+            max_steps: rules.max_steps,
+            step_reward: rules.step_reward,
+            goal_reward: rules.goal_reward,
             checkpoint_every: 100,
             zmap_every: 100,
         }
@@ -165,9 +180,33 @@ impl TrainConfig {
             self.p_z.is_finite() && self.p_z >= 0.0,
             &format!("a non-negative weight, got {}", self.p_z),
         )?;
+        field(
+            "max_steps",
+            (1..=MAX_STEPS_LIMIT).contains(&self.max_steps),
+            &format!("1..={MAX_STEPS_LIMIT} actions per episode, got {}", self.max_steps),
+        )?;
+        field(
+            "step_reward",
+            self.step_reward.is_finite(),
+            &format!("a finite reward, got {}", self.step_reward),
+        )?;
+        field(
+            "goal_reward",
+            self.goal_reward.is_finite(),
+            &format!("a finite reward, got {}", self.goal_reward),
+        )?;
         field("checkpoint_every", self.checkpoint_every >= 1, "at least 1")?;
         field("zmap_every", self.zmap_every >= 1, "at least 1")?;
         Ok(())
+    }
+
+    /// The episode rules of spec §2.
+    pub fn rules(&self) -> Rules {
+        Rules {
+            max_steps: self.max_steps,
+            step_reward: self.step_reward,
+            goal_reward: self.goal_reward,
+        }
     }
 
     pub fn agent_config(&self) -> AgentConfig {

@@ -45,13 +45,14 @@ pub fn evaluate(run: &mut Run, starts: EvalStarts, greedy: bool, seed: u64) -> R
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(7);
+    let rules = run.config.rules();
     let mut out = Vec::new();
     for k in 0..run.map.n_tasks() {
         let pi = &snapshot.pi[k];
         let episodes: Vec<_> = cells
             .iter()
             .map(|&s| {
-                run_episode(&run.map, k, s, |c| {
+                run_episode(&run.map, &rules, k, s, |c| {
                     if greedy {
                         greedy_action(&pi[c])
                     } else {

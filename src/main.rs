@@ -129,10 +129,14 @@ enum Command {
 
 #[derive(Subcommand)]
 enum MapCommand {
-    /// Validate a map and print its summary.
+    /// Validate a map and print its summary; warn where episodes are too short for its paths.
     Check {
         /// The map file (TOML).
         file: PathBuf,
+        /// The episode length to check the shortest paths against (the train config's
+        /// `max_steps`).
+        #[arg(long, default_value_t = sef::env::Rules::default().max_steps)]
+        max_steps: usize,
     },
     /// Render the map, its oracle regions and distance fields as PNG and SVG.
     Show {
@@ -188,6 +192,9 @@ fn train(args: TrainArgs) -> sef::Result<()> {
         Some(dir) => (sef::checkpoint::load(&dir)?, dir),
         None => fresh_run(args)?,
     };
+    for w in sef::mapinfo::path_length_warnings(&run.map, run.config.max_steps) {
+        eprintln!("warning: {} ({})", w, run.map.name);
+    }
     run.train_with_progress(&out, progress)?;
     println!(
         "trained {} on {} for {} iterations ({} env steps) in {:.1} s -> {}",
@@ -392,10 +399,13 @@ fn run(cli: Cli) -> sef::Result<()> {
             Ok(())
         }
         Command::Map {
-            command: MapCommand::Check { file },
+            command: MapCommand::Check { file, max_steps },
         } => {
             let map = Map::load(&file)?;
             print!("{}", sef::mapinfo::summary(&map));
+            for w in sef::mapinfo::path_length_warnings(&map, max_steps) {
+                println!("warning: {w}");
+            }
             println!("ok: {} is a valid map", file.display());
             Ok(())
         }

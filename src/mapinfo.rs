@@ -9,6 +9,28 @@ use crate::io::create_dir;
 use crate::plot::{Colorbar, GridPanel, PALETTE, heat, save_grids};
 use crate::zlearn::pairs;
 
+/// Warnings for a map whose shortest paths do not fit in episodes of `max_steps` actions:
+/// one per task whose longest (or mean) shortest path to its goal exceeds it, naming the
+/// config key to raise.
+pub fn path_length_warnings(map: &Map, max_steps: usize) -> Vec<String> {
+    let mut out = Vec::new();
+    for (k, f) in distance_fields(map).iter().enumerate() {
+        let d: Vec<u32> = (0..map.cells.len()).map(|c| f.at(c)).collect();
+        let mean = d.iter().sum::<u32>() as f64 / d.len() as f64;
+        let longest = *d.iter().max().expect("a map has free cells");
+        if mean > max_steps as f64 {
+            out.push(format!(
+                "task {k}: the mean shortest path to the goal, {mean:.1} actions, exceeds max_steps = {max_steps}: most episodes cannot reach the goal; raise `max_steps` in the train config"
+            ));
+        } else if longest as usize > max_steps {
+            out.push(format!(
+                "task {k}: the longest shortest path to the goal, {longest} actions, exceeds max_steps = {max_steps}: episodes from the farthest cells cannot reach the goal; raise `max_steps` in the train config"
+            ));
+        }
+    }
+    out
+}
+
 /// A human-readable summary: size, cells, goals, shortest paths, regions, oracle agreement.
 pub fn summary(map: &Map) -> String {
     let mut s = String::new();

@@ -7,7 +7,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, AgentTargets, UpdateLosses};
-use crate::env::{DistanceField, Map, Oracle, StartSchedule};
+use crate::env::{DistanceField, Map, Oracle, Rules, StartSchedule};
 use crate::error::{Error, Result};
 use crate::losses::Layout;
 use crate::rollout::{
@@ -67,6 +67,8 @@ pub struct IterationParams {
 /// What a run holds fixed: the world and its ground truth.
 pub struct World<'a> {
     pub map: &'a Map,
+    /// Episode length and rewards (spec §2).
+    pub rules: Rules,
     pub fields: &'a [DistanceField],
     pub oracle: Option<&'a Oracle>,
     pub starts: &'a StartSchedule,
@@ -144,7 +146,7 @@ pub fn iterate<R: Rng>(
             let pi = &snapshot.pi[k];
             starts
                 .iter()
-                .map(|&s| run_episode(world.map, k, s, |c| sample_action(&pi[c], rng.actions)))
+                .map(|&s| run_episode(world.map, &world.rules, k, s, |c| sample_action(&pi[c], rng.actions)))
                 .collect()
         })
         .collect();

@@ -5,7 +5,7 @@
 
 use rand::Rng;
 
-use crate::env::grid::{MAX_ACTIONS, N_ACTIONS, step};
+use crate::env::grid::{N_ACTIONS, Rules, step};
 use crate::env::{DistanceField, Map, redundant_steps, redundant_steps_code};
 
 /// One episode of one task: states s_0..s_n (free-cell ids), actions and rewards (n each).
@@ -46,8 +46,14 @@ pub fn sample_action(probs: &[f32; N_ACTIONS], rng: &mut impl Rng) -> usize {
     probs.iter().rposition(|&p| p > 0.0).unwrap_or(N_ACTIONS - 1)
 }
 
-/// Runs one episode of `task` from `start`, choosing actions with `choose(cell)`.
-pub fn run_episode(map: &Map, task: usize, start: usize, mut choose: impl FnMut(usize) -> usize) -> Episode {
+/// Runs one episode of `task` from `start` under `rules`, choosing actions with `choose(cell)`.
+pub fn run_episode(
+    map: &Map,
+    rules: &Rules,
+    task: usize,
+    start: usize,
+    mut choose: impl FnMut(usize) -> usize,
+) -> Episode {
     let mut ep = Episode {
         states: vec![start],
         actions: Vec::new(),
@@ -55,9 +61,9 @@ pub fn run_episode(map: &Map, task: usize, start: usize, mut choose: impl FnMut(
         terminated: false,
     };
     let mut cell = start;
-    while ep.actions.len() < MAX_ACTIONS {
+    while ep.actions.len() < rules.max_steps {
         let a = choose(cell);
-        let (next, reward, done) = step(map, task, cell, a);
+        let (next, reward, done) = step(map, rules, task, cell, a);
         ep.actions.push(a);
         ep.rewards.push(reward);
         ep.states.push(next);

@@ -150,6 +150,7 @@ impl Run {
         let it = self.iteration + 1;
         let world = World {
             map: &self.map,
+            rules: self.config.rules(),
             fields: &self.fields,
             oracle: self.oracle.as_ref(),
             starts: &self.starts,

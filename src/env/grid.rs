@@ -1,5 +1,8 @@
 //! Dynamics of the grid world (spec §2): 8 king moves, blocked moves stay, corner cutting
-//! allowed, -0.01 per step, +1 on the task's own goal (the episode ends), at most 50 actions.
+//! allowed; by default -0.01 per step, +1 on the task's own goal (the episode ends), at most
+//! 50 actions ([`Rules`]).
+
+use serde::{Deserialize, Serialize};
 
 use super::map::{Map, Pos};
 
@@ -8,12 +11,27 @@ use super::map::{Map, Pos};
 pub const ACTIONS: [(i32, i32); 8] = [(0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1)];
 pub const N_ACTIONS: usize = ACTIONS.len();
 
-/// Episode length limit L (HEAD: at most 50 actions).
-pub const MAX_ACTIONS: usize = 50;
-/// Reward of every step that does not reach the own goal (wall bumps included).
-pub const STEP_REWARD: f32 = -0.01;
-/// Reward of the step that reaches the own goal (+1.0, not +0.99).
-pub const GOAL_REWARD: f32 = 1.0;
+/// An episode's length limit and rewards.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rules {
+    /// The most actions an episode takes, L (the authors' code: 50).
+    pub max_steps: usize,
+    /// Reward of every step that does not reach the own goal (wall bumps included).
+    pub step_reward: f32,
+    /// Reward of the step that reaches the own goal (+1.0, not +0.99).
+    pub goal_reward: f32,
+}
+
+impl Default for Rules {
+    /// The paper's and the authors' code's rules.
+    fn default() -> Self {
+        Rules {
+            max_steps: 50,
+            step_reward: -0.01,
+            goal_reward: 1.0,
+        }
+    }
+}
 
 /// The cell reached from free cell `cell` by `action`: the target if it is free, else `cell`.
 /// Only the target is checked, so diagonal moves between two walls are allowed.
@@ -24,12 +42,12 @@ pub fn next_cell(map: &Map, cell: usize, action: usize) -> usize {
     map.cell_at(target).unwrap_or(cell)
 }
 
-/// One transition of task `task`: (next cell, reward, terminated).
-pub fn step(map: &Map, task: usize, cell: usize, action: usize) -> (usize, f32, bool) {
+/// One transition of task `task` under `rules`: (next cell, reward, terminated).
+pub fn step(map: &Map, rules: &Rules, task: usize, cell: usize, action: usize) -> (usize, f32, bool) {
     let next = next_cell(map, cell, action);
     if next == map.goals[task] {
-        (next, GOAL_REWARD, true)
+        (next, rules.goal_reward, true)
     } else {
-        (next, STEP_REWARD, false)
+        (next, rules.step_reward, false)
     }
 }

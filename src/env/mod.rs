@@ -6,7 +6,7 @@ pub mod oracle;
 pub mod paths;
 pub mod starts;
 
-pub use grid::{ACTIONS, MAX_ACTIONS, N_ACTIONS};
+pub use grid::{ACTIONS, N_ACTIONS, Rules};
 pub use map::{Map, Pos, Regions};
 pub use oracle::{Oracle, OracleSource};
 pub use paths::{DistanceField, distance_fields, redundant_steps, redundant_steps_code};

@@ -195,3 +195,32 @@ fn checkpoint_every_flag_reaches_the_run() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("checkpoint_every"), "{}", text(&o));
 }
+
+#[test]
+fn map_check_warns_when_episodes_are_too_short_for_the_paths() {
+    // A corridor 59 cells long: the far end is 59 actions from the goal.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("long.toml");
+    let wall = "#".repeat(62);
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"long\"\ngrid = \"\"\"\n{wall}\n#0{}#\n{wall}\n\"\"\"\n",
+            ".".repeat(59)
+        ),
+    )
+    .unwrap();
+    let file = path.to_str().unwrap();
+    let t = text(&sef(&["map", "check", file]));
+    assert!(
+        t.contains("warning: task 0: the longest shortest path to the goal, 59 actions, exceeds max_steps = 50")
+            && t.contains("raise `max_steps`")
+            && t.contains("is a valid map"),
+        "{t}"
+    );
+    let t = text(&sef(&["map", "check", file, "--max-steps", "60"]));
+    assert!(!t.contains("warning"), "{t}");
+    // The paper's maps fit their episodes.
+    let t = text(&sef(&["map", "check", "configs/maps/map2.toml"]));
+    assert!(!t.contains("warning"), "{t}");
+}

@@ -2,7 +2,7 @@
 //! and every bad map input.
 
 use super::common::{cell, grid, map_error, repo, shipped};
-use sef::env::grid::{GOAL_REWARD, MAX_ACTIONS, STEP_REWARD, next_cell, step};
+use sef::env::grid::{Rules, next_cell, step};
 use sef::env::{
     ACTIONS, DistanceField, Oracle, OracleSource, StartSchedule, distance_fields, redundant_steps, redundant_steps_code,
 };
@@ -135,19 +135,37 @@ fn every_move_walls_and_corner_cutting() {
 #[test]
 fn rewards_goal_termination_and_truncation() {
     let map = grid("#####\n#0..#\n#...#\n#####");
+    let paper = Rules::default();
+    assert_eq!(
+        (paper.max_steps, paper.step_reward, paper.goal_reward),
+        (50, -0.01, 1.0)
+    );
     let goal = map.goals[0];
     let right_of_goal = cell(&map, 2, 1);
-    assert_eq!(step(&map, 0, right_of_goal, 2), (goal, GOAL_REWARD, true));
-    assert_eq!(step(&map, 0, right_of_goal, 6), (cell(&map, 3, 1), STEP_REWARD, false));
+    assert_eq!(step(&map, &paper, 0, right_of_goal, 2), (goal, 1.0, true));
+    assert_eq!(
+        step(&map, &paper, 0, right_of_goal, 6),
+        (cell(&map, 3, 1), -0.01, false)
+    );
     // A wall bump costs a step too.
-    assert_eq!(step(&map, 0, right_of_goal, 0), (right_of_goal, STEP_REWARD, false));
+    assert_eq!(step(&map, &paper, 0, right_of_goal, 0), (right_of_goal, -0.01, false));
     // Always moving away: truncated after exactly 50 actions, not terminated.
-    let ep = run_episode(&map, 0, cell(&map, 3, 2), |_| 6);
-    assert_eq!((ep.len(), ep.terminated), (MAX_ACTIONS, false));
-    assert!((ep.undiscounted_return() - 50.0 * STEP_REWARD).abs() < 1e-5);
+    let ep = run_episode(&map, &paper, 0, cell(&map, 3, 2), |_| 6);
+    assert_eq!((ep.len(), ep.terminated), (50, false));
+    assert!((ep.undiscounted_return() - 50.0 * -0.01).abs() < 1e-5);
     // Starting on the own goal: the episode runs and ends once back on it after an action.
-    let ep = run_episode(&map, 0, goal, |_| 0);
-    assert_eq!((ep.len(), ep.terminated, ep.rewards[0]), (1, true, GOAL_REWARD));
+    let ep = run_episode(&map, &paper, 0, goal, |_| 0);
+    assert_eq!((ep.len(), ep.terminated, ep.rewards[0]), (1, true, 1.0));
+    // Other rules: their length limit and rewards.
+    let other = Rules {
+        max_steps: 7,
+        step_reward: -0.5,
+        goal_reward: 3.0,
+    };
+    let ep = run_episode(&map, &other, 0, cell(&map, 3, 2), |_| 6);
+    assert_eq!((ep.len(), ep.terminated), (7, false));
+    assert!((ep.undiscounted_return() - 7.0 * -0.5).abs() < 1e-5);
+    assert_eq!(step(&map, &other, 0, right_of_goal, 2), (goal, 3.0, true));
 }
 
 #[test]

@@ -137,3 +137,29 @@ fn training_and_the_reference_learn_alike() {
         "last 50 iterations: training {t:?} vs reference {r:?}"
     );
 }
+
+#[test]
+fn the_episode_rules_are_the_configs() {
+    // Three actions an episode, -2 a step, +5 at the goal: no episode is longer, and a task
+    // that never reached its goal returned exactly 3 × -2.
+    let mut run = Run::new(TrainConfig {
+        max_steps: 3,
+        step_reward: -2.0,
+        goal_reward: 5.0,
+        ..config(Method::Independent, 2, 1)
+    })
+    .unwrap();
+    let mut failed = 0;
+    for _ in 0..2 {
+        let log = run.step().unwrap();
+        for t in &log.tasks {
+            assert!(t.stats.steps <= 3 * 8, "{:?}", t.stats);
+            assert!((-6.0..=5.0).contains(&t.stats.mean_return), "{:?}", t.stats);
+            if t.stats.success_rate == 0.0 {
+                assert!((t.stats.mean_return + 6.0).abs() < 1e-5, "{:?}", t.stats);
+                failed += 1;
+            }
+        }
+    }
+    assert!(failed > 0, "some task never reached its goal in 3 actions");
+}

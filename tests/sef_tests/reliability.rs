@@ -160,6 +160,16 @@ fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
             "config field `z_c`: expected a confidence bound in [0, 1), got 1",
         ),
         (
+            vec!["train", "--config", "{dir}/steps.toml"],
+            1,
+            "config field `max_steps`: expected 1..=100000 actions per episode, got 0",
+        ),
+        (
+            vec!["train", "--config", "{dir}/reward.toml"],
+            1,
+            "config field `goal_reward`: expected a finite reward, got inf",
+        ),
+        (
             vec!["train", "--config", "{dir}/type.toml"],
             1,
             "type.toml: line 1, column 12: bad config: invalid type",
@@ -299,6 +309,8 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     w("neglr.toml", "lr_policy = -0.1\n".into());
     w("zc.toml", "z_c = 1.0\n".into());
     w("type.toml", "rollouts = \"eight\"\n".into());
+    w("steps.toml", "max_steps = 0\n".into());
+    w("reward.toml", "goal_reward = inf\n".into());
     w("badmethod.toml", "method = \"sarsa\"\n".into());
     w(
         "oracle4.toml",
