@@ -12,15 +12,16 @@ use serde::{Deserialize, Serialize};
 use crate::checkpoint;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result, read_text};
-use crate::io::{create_dir, write_atomic};
+use crate::io::{create_dir, normalize, write_atomic};
 use crate::methods::Method;
 use crate::report::{ReportOptions, find_runs, write_report};
 use crate::train::Run;
 
 /// The built-in default: the paper's environment 1 experiment.
 pub const DEFAULT_CONFIG: &str = include_str!("../configs/paper/env1-gated.toml");
-/// Where the built-in default's relative paths resolve (run sef from the repository root).
-pub const DEFAULT_BASE: &str = "configs/paper";
+/// Where the built-in default's relative paths resolve: the configs of the source tree the
+/// binary was built from, so `sef experiment` runs from any folder.
+pub const DEFAULT_BASE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper");
 
 /// What the report of an experiment shows.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -92,7 +93,7 @@ impl ExperimentConfig {
     pub fn parse(text: &str, origin: &str, base: &Path) -> Result<Self> {
         let mut cfg: ExperimentConfig =
             toml::from_str(text).map_err(|e| Error::toml(origin, "bad experiment config", text, &e))?;
-        cfg.map = base.join(&cfg.map);
+        cfg.map = normalize(&base.join(&cfg.map));
         let field =
             |name: &str, ok: bool, expected: &str| Error::require(ok, format!("{origin}: field `{name}`"), expected);
         field("methods", !cfg.methods.is_empty(), "at least one method")?;

@@ -1,11 +1,37 @@
-//! Atomic output: every file is written to a temporary sibling and renamed into place, so a
-//! run killed at any moment leaves either the old complete file or the new one.
+//! Files and paths: atomic output (every file is written to a temporary sibling and renamed
+//! into place, so a run killed at any moment leaves either the old complete file or the new
+//! one), and the paths a config names, normalised.
 
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+
+/// `path` with its `.` and `name/..` components folded away (lexically, no file system
+/// access), and relative to the working directory when it lies below it:
+/// `configs/paper/../maps/map1.toml` is `configs/maps/map1.toml`.
+pub fn normalize(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.components().next_back(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            c => out.push(c),
+        }
+    }
+    if out.is_absolute()
+        && let Ok(cwd) = std::env::current_dir()
+        && let Ok(rel) = out.strip_prefix(&cwd)
+        && !rel.as_os_str().is_empty()
+    {
+        return rel.to_path_buf();
+    }
+    out
+}
 
 fn temp_sibling(path: &Path) -> PathBuf {
     let name = path

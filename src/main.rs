@@ -216,6 +216,7 @@ fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
     if let Some(v) = args.map {
         config.map = v;
     }
+    config.map = sef::io::normalize(&config.map);
     if let Some(v) = args.method {
         config.method = v;
     }

@@ -28,6 +28,7 @@ use serde::Deserialize;
 
 use super::paths::DistanceField;
 use crate::error::{Error, Result, read_text};
+use crate::io::normalize;
 
 /// A cell `[x, y]` = [column, row], 0-based, counting the outer wall (spec §1.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -126,7 +127,7 @@ impl Map {
         let mut map = Map::parse(&text, &path.display().to_string())?;
         if let Some(table) = &map.start_table {
             let base = path.parent().unwrap_or(Path::new("."));
-            map.start_table = Some(base.join(table));
+            map.start_table = Some(normalize(&base.join(table)));
         }
         Ok(map)
     }

@@ -224,3 +224,21 @@ fn map_check_warns_when_episodes_are_too_short_for_the_paths() {
     let t = text(&sef(&["map", "check", "configs/maps/map2.toml"]));
     assert!(!t.contains("warning"), "{t}");
 }
+
+#[test]
+fn the_default_experiment_runs_from_any_folder_with_normalised_paths() {
+    // One cell of the built-in experiment (shard 0 of 36), started outside the repository.
+    let dir = tempfile::tempdir().unwrap();
+    let o = sef_command()
+        .current_dir(dir.path())
+        .args(["experiment", "--shard", "0/36", "--out", "exp", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let config = std::fs::read_to_string(dir.path().join("exp/independent-e8-s1/config.toml")).unwrap();
+    let map = config.lines().find(|l| l.starts_with("map = ")).unwrap();
+    assert!(
+        map.ends_with("configs/maps/map1.toml\"") && !map.contains(".."),
+        "{map}"
+    );
+}

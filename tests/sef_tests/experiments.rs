@@ -181,3 +181,19 @@ fn shipped_models_reach_every_goal_greedily() {
     }
     assert_eq!(n, 3, "one model per paper environment");
 }
+
+#[test]
+fn config_paths_are_normalised() {
+    use sef::io::normalize;
+    use std::path::Path;
+    assert_eq!(
+        normalize(Path::new("configs/paper/../maps/map1.toml")),
+        Path::new("configs/maps/map1.toml")
+    );
+    assert_eq!(normalize(Path::new("./a/./b/../c")), Path::new("a/c"));
+    // A leading `..` has nothing to fold into, and stays.
+    assert_eq!(normalize(Path::new("../x/y/../z")), Path::new("../x/z"));
+    // Below the working directory: relative to it.
+    let cwd = std::env::current_dir().unwrap();
+    assert_eq!(normalize(&cwd.join("configs/paper/../maps")), Path::new("configs/maps"));
+}
