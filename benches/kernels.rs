@@ -231,7 +231,7 @@ criterion_group!(
 
 fn main() {
     // As `sef` runs by default: one tensor thread, freed pages kept.
-    sef::host::configure(1).expect("the first configuration of this process");
+    sef::cpu::configure(1).expect("the first configuration of this process");
     kernels();
     Criterion::default().configure_from_args().final_summary();
 }

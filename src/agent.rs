@@ -13,7 +13,7 @@ use crate::losses::{Layout, Loss, Targets, squared_error, weighted_nll};
 use crate::nets::ops::loss::softmax_rows;
 use crate::nets::{Mlp, MlpConfig, OneHotRows};
 use crate::optim::OptimizerKind;
-use crate::zlearn::{SHARE, pairs};
+use crate::sharing::z::{SHARE, pairs};
 
 /// A network, its optimizer and learning rate.
 #[derive(Clone)]
@@ -320,7 +320,7 @@ impl Agent {
     }
 
     /// Raw Z_ij(share|s) at the snapshot's parameters on the cells `cells[p]` of each pair p
-    /// (in [`pairs`] order; [`crate::zlearn::z_cells`] says where an iteration reads them).
+    /// (in [`pairs`] order; [`crate::sharing::z::z_cells`] says where an iteration reads them).
     pub fn evaluate_shares(&self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
         let (out, kept) = evaluate_nets(&self.z, &self.cell_rows, cells.to_vec(), snapshot.layout, true)?;
         for ((table, probs), cells) in snapshot.z_share.iter_mut().zip(&out).zip(cells) {

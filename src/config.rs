@@ -9,11 +9,11 @@ use crate::agent::AgentConfig;
 use crate::backend::Backend;
 use crate::env::{OracleSource, Rules};
 use crate::error::{Error, Result, read_text};
+use crate::iteration::{IterationParams, Method};
 use crate::losses::Layout;
-use crate::methods::{IterationParams, Method};
 use crate::optim::OptimizerKind;
 use crate::sharing::Variant;
-use crate::zlearn::ZAdvantage;
+use crate::sharing::z::ZAdvantage;
 
 /// Where an iteration's start cells come from (spec §1.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -1,15 +1,11 @@
 //! Evaluating a checkpoint's policies, and drawing them.
 
-use std::path::Path;
-
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::env::{N_ACTIONS, StartSchedule};
 use crate::error::Result;
-use crate::io::create_dir;
 use crate::losses::Layout;
-use crate::plot::{Colorbar, GridPanel, heat, save_grids};
 use crate::rollout::{EpisodeStats, run_episode, sample_action};
 use crate::train::Run;
 
@@ -68,32 +64,4 @@ pub fn evaluate(run: &mut Run, starts: EvalStarts, greedy: bool, seed: u64) -> R
         });
     }
     Ok(out)
-}
-
-/// Draws each task policy's most likely action per cell as arrows, coloured by its
-/// probability, into `out/policy.png` and `.svg`.
-pub fn show_policy(run: &mut Run, out: &Path) -> Result<()> {
-    create_dir(out)?;
-    let snapshot = run.agent.snapshot(Layout::PerRow)?;
-    let panels: Vec<GridPanel> = snapshot
-        .pi
-        .iter()
-        .enumerate()
-        .map(|(k, pi)| GridPanel {
-            title: format!("task {k}"),
-            colors: pi.iter().map(|p| heat(p[greedy_action(p)], 0.0, 1.0)).collect(),
-            labels: vec![(run.map.goals[k], k.to_string())],
-            arrows: Some(pi.iter().map(greedy_action).collect()),
-        })
-        .collect();
-    let title = format!(
-        "{} on {}, iteration {}: most likely action",
-        run.config.method, run.map.name, run.iteration
-    );
-    let bar = Colorbar {
-        min: 0.0,
-        max: 1.0,
-        label: "probability of the drawn action".into(),
-    };
-    save_grids(&out.join("policy"), &run.map, &title, &panels, 2, Some(&bar))
 }

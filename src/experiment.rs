@@ -9,13 +9,13 @@ use std::sync::Mutex;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result, read_text};
-use crate::io::{create_dir, normalize, write_atomic};
-use crate::methods::Method;
+use crate::files::{create_dir, normalize, write_atomic};
+use crate::iteration::Method;
 use crate::report::{ReportOptions, find_runs, write_report};
 use crate::train::Run;
+use crate::train::checkpoint;
 
 /// The built-in default: the paper's environment 1 experiment.
 pub const DEFAULT_CONFIG: &str = include_str!("../configs/paper/env1-gated.toml");

@@ -4,6 +4,8 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod cli;
+
 use clap::{Parser, Subcommand};
 use sef::env::Map;
 use sef::evaluate::EvalStarts;
@@ -189,10 +191,10 @@ fn train(args: TrainArgs) -> sef::Result<()> {
     let progress = !args.quiet && std::io::stderr().is_terminal();
     let start = std::time::Instant::now();
     let (mut run, out) = match args.resume {
-        Some(dir) => (sef::checkpoint::load(&dir)?, dir),
+        Some(dir) => (sef::train::checkpoint::load(&dir)?, dir),
         None => fresh_run(args)?,
     };
-    for w in sef::mapinfo::path_length_warnings(&run.map, run.config.max_steps) {
+    for w in cli::map_inspect::path_length_warnings(&run.map, run.config.max_steps) {
         eprintln!("warning: {} ({})", w, run.map.name);
     }
     run.train_with_progress(&out, progress)?;
@@ -216,7 +218,7 @@ fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
     if let Some(v) = args.map {
         config.map = v;
     }
-    config.map = sef::io::normalize(&config.map);
+    config.map = sef::files::normalize(&config.map);
     if let Some(v) = args.method {
         config.method = v;
     }
@@ -313,7 +315,7 @@ fn run(cli: Cli) -> sef::Result<()> {
             seed,
             backend,
         } => {
-            let mut run = sef::checkpoint::load_with(&checkpoint, backend)?;
+            let mut run = sef::train::checkpoint::load_with(&checkpoint, backend)?;
             let starts = if every_cell {
                 EvalStarts::EveryCell
             } else {
@@ -364,7 +366,7 @@ fn run(cli: Cli) -> sef::Result<()> {
             no_reference,
             backend,
         } => {
-            let cases: Vec<_> = sef::bench::default_cases()
+            let cases: Vec<_> = cli::bench::default_cases()
                 .into_iter()
                 .filter(|c| {
                     only.as_ref()
@@ -378,24 +380,24 @@ fn run(cli: Cli) -> sef::Result<()> {
             let maps = std::path::Path::new("configs/maps");
             print!(
                 "{}",
-                sef::bench::run(&cases, maps, backend, warmup, iterations, !no_reference, |c| eprintln!(
+                cli::bench::run(&cases, maps, backend, warmup, iterations, !no_reference, |c| eprintln!(
                     "  {c}"
                 ))?
             );
             Ok(())
         }
         Command::Export { checkpoint, out } => {
-            let run = sef::checkpoint::load(&checkpoint)?;
-            sef::io::create_dir(&out)?;
-            sef::checkpoint::export(&run, &out.join("checkpoint"))?;
+            let run = sef::train::checkpoint::load(&checkpoint)?;
+            sef::files::create_dir(&out)?;
+            sef::train::checkpoint::export(&run, &out.join("checkpoint"))?;
             std::fs::copy(checkpoint_config(&checkpoint), out.join("config.toml"))
                 .map_err(|e| sef::Error::io(&out, e))?;
             println!("wrote {}", out.display());
             Ok(())
         }
         Command::ShowPolicy { checkpoint, out } => {
-            let mut run = sef::checkpoint::load(&checkpoint)?;
-            sef::evaluate::show_policy(&mut run, &out)?;
+            let mut run = sef::train::checkpoint::load(&checkpoint)?;
+            cli::show_policy::show_policy(&mut run, &out)?;
             println!("wrote {}", out.join("policy.png").display());
             Ok(())
         }
@@ -403,8 +405,8 @@ fn run(cli: Cli) -> sef::Result<()> {
             command: MapCommand::Check { file, max_steps },
         } => {
             let map = Map::load(&file)?;
-            print!("{}", sef::mapinfo::summary(&map));
-            for w in sef::mapinfo::path_length_warnings(&map, max_steps) {
+            print!("{}", cli::map_inspect::summary(&map));
+            for w in cli::map_inspect::path_length_warnings(&map, max_steps) {
                 println!("warning: {w}");
             }
             println!("ok: {} is a valid map", file.display());
@@ -414,7 +416,7 @@ fn run(cli: Cli) -> sef::Result<()> {
             command: MapCommand::Show { file, out },
         } => {
             let map = Map::load(&file)?;
-            for name in sef::mapinfo::pictures(&map, &out)? {
+            for name in cli::map_inspect::pictures(&map, &out)? {
                 println!("wrote {}", out.join(name).display());
             }
             Ok(())
@@ -425,7 +427,7 @@ fn run(cli: Cli) -> sef::Result<()> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Before any tensor work: the global pool can only be set once.
-    if let Err(e) = sef::host::configure(cli.threads) {
+    if let Err(e) = sef::cpu::configure(cli.threads) {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }

@@ -5,7 +5,7 @@ use burn::tensor::{DType, Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::is_host;
-use crate::host::with_avx512;
+use crate::cpu::with_avx512;
 
 /// TF1 `tf.train.RMSPropOptimizer` with momentum 0, not centered:
 /// `ms ← ρ·ms + (1−ρ)·g²;  θ ← θ − lr·g / sqrt(ms + ε)`, with `ms` starting at 1.0.

@@ -7,6 +7,7 @@ mod sef_tests {
     pub mod equivalence;
     pub mod experiments;
     pub mod fuzz;
+    pub mod layout;
     pub mod learning;
     pub mod math;
     pub mod reliability;

@@ -28,7 +28,7 @@ use serde::Deserialize;
 
 use super::paths::DistanceField;
 use crate::error::{Error, Result, read_text};
-use crate::io::normalize;
+use crate::files::normalize;
 
 /// A cell `[x, y]` = [column, row], 0-based, counting the outer wall (spec §1.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

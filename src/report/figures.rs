@@ -10,9 +10,9 @@ use super::Groups;
 use super::stats::{bootstrap, mean, moving_average};
 use crate::env::{Map, Oracle};
 use crate::error::{Error, Result, read_text};
-use crate::methods::Method;
+use crate::iteration::Method;
 use crate::plot::{Colorbar, Figure, GridPanel, PALETTE, heat, save_figure, save_grids};
-use crate::zlearn::pairs;
+use crate::sharing::z::pairs;
 
 fn method_color(m: Method) -> RGBColor {
     PALETTE[Method::ALL.iter().position(|x| *x == m).unwrap_or(0)]

@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use crate::config::TrainConfig;
 use crate::env::{Map, Oracle, OracleSource, distance_fields};
 use crate::error::{Error, Result, read_text};
-use crate::io::{create_dir, write_atomic};
-use crate::methods::Method;
+use crate::files::{create_dir, write_atomic};
+use crate::iteration::Method;
 use stats::{Estimate, bootstrap, iqm, mean, moving_average};
 
 /// The curves of one finished (or partial) run.

@@ -140,7 +140,7 @@ fn eval_reproduces_for_a_seed_and_across_cpu_backends() {
     };
     let mut run = sef::Run::new(cfg).unwrap();
     run.train(dir.path(), &mut |_, _| {}).unwrap();
-    let mut flex = sef::checkpoint::load(dir.path()).unwrap();
+    let mut flex = sef::train::checkpoint::load(dir.path()).unwrap();
     let a = evaluate(&mut flex, EvalStarts::Random(50), false, 9).unwrap();
     assert_eq!(a, evaluate(&mut flex, EvalStarts::Random(50), false, 9).unwrap());
     assert_ne!(a, evaluate(&mut flex, EvalStarts::Random(50), false, 10).unwrap());
@@ -150,7 +150,7 @@ fn eval_reproduces_for_a_seed_and_across_cpu_backends() {
         evaluate(&mut flex, EvalStarts::EveryCell, true, 0).unwrap()
     );
     // The same numbers on ndarray, greedy and sampled.
-    let mut nd = sef::checkpoint::load_with(dir.path(), Some(Backend::Ndarray)).unwrap();
+    let mut nd = sef::train::checkpoint::load_with(dir.path(), Some(Backend::Ndarray)).unwrap();
     assert_eq!(
         evaluate(&mut nd, EvalStarts::EveryCell, true, 0).unwrap(),
         evaluate(&mut flex, EvalStarts::EveryCell, true, 0).unwrap()
@@ -166,7 +166,7 @@ fn shipped_models_reach_every_goal_greedily() {
         if !dir.is_dir() {
             continue;
         }
-        let mut run = sef::checkpoint::load(&dir).unwrap();
+        let mut run = sef::train::checkpoint::load(&dir).unwrap();
         assert!(!run.resumable, "{}: models ship without optimizer state", dir.display());
         for e in evaluate(&mut run, EvalStarts::EveryCell, true, 0).unwrap() {
             assert!(
@@ -184,7 +184,7 @@ fn shipped_models_reach_every_goal_greedily() {
 
 #[test]
 fn config_paths_are_normalised() {
-    use sef::io::normalize;
+    use sef::files::normalize;
     use std::path::Path;
     assert_eq!(
         normalize(Path::new("configs/paper/../maps/map1.toml")),

@@ -91,7 +91,7 @@ fn a_checkpoint_resumes_exactly() {
         }
         first.save(dir.path()).unwrap();
         drop(first);
-        let mut resumed = sef::checkpoint::load(dir.path()).unwrap();
+        let mut resumed = sef::train::checkpoint::load(dir.path()).unwrap();
         assert_eq!(resumed.iteration, 3);
         curve(&mut resumed);
         assert_eq!(resumed.curves_csv(), straight.curves_csv(), "{method}");

@@ -14,8 +14,8 @@ use sef::losses::{Layout, Targets, weighted_nll};
 use sef::nets::{MlpConfig, OneHotRows};
 use sef::optim::Tf1RmsProp;
 use sef::rollout::{ActionStats, Episode, Sample, returns_and_advantages, visited_cells};
+use sef::sharing::z::{NON_SHARE, SHARE, ZAdvantage, ZSample, ZShare, pairs, z_cells, z_samples};
 use sef::sharing::{ShareDecisions, Variant, build_batches, keeps_gradient, mixture};
-use sef::zlearn::{NON_SHARE, SHARE, ZAdvantage, ZSample, ZShare, pairs, z_cells, z_samples};
 
 fn close(a: f32, b: f32, tol: f32) -> bool {
     (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))

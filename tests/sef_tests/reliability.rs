@@ -74,7 +74,7 @@ fn sigkill_at_random_moments_then_resume_gives_the_uninterrupted_run() {
         child.wait().unwrap();
         kills += 1;
         // Before the first checkpoint there is nothing to resume: start again.
-        let resumable = sef::checkpoint::resolve(&killed).is_ok();
+        let resumable = sef::train::checkpoint::resolve(&killed).is_ok();
         child = if resumable {
             resume(&killed)
         } else {
@@ -86,8 +86,8 @@ fn sigkill_at_random_moments_then_resume_gives_the_uninterrupted_run() {
     let b = std::fs::read_to_string(killed.join("curves.csv")).unwrap();
     assert_eq!(a, b, "after {kills} kills");
     let (ra, rb) = (
-        sef::checkpoint::load(&straight).unwrap(),
-        sef::checkpoint::load(&killed).unwrap(),
+        sef::train::checkpoint::load(&straight).unwrap(),
+        sef::train::checkpoint::load(&killed).unwrap(),
     );
     assert_eq!(weights(&ra), weights(&rb));
 }
@@ -108,7 +108,7 @@ fn sigint_writes_a_checkpoint_and_exits_130() {
         msg.contains("interrupted: checkpoint written at iteration") && msg.contains("--resume"),
         "{msg}"
     );
-    let it = sef::checkpoint::load(&out).unwrap().iteration;
+    let it = sef::train::checkpoint::load(&out).unwrap().iteration;
     assert!(it > 0 && it < 400, "{it}");
 }
 
@@ -401,6 +401,6 @@ fn a_numerical_fault_names_the_network_and_iteration_and_keeps_the_last_checkpoi
         "{err}"
     );
     // The last checkpoint is from before the fault and loads.
-    let last = sef::checkpoint::load(dir.path()).unwrap();
+    let last = sef::train::checkpoint::load(dir.path()).unwrap();
     assert!(last.iteration >= 1 && last.iteration < 50, "{}", last.iteration);
 }

@@ -13,8 +13,8 @@ use crate::losses::Layout;
 use crate::rollout::{
     ActionStats, Episode, EpisodeStats, Sample, returns_and_advantages, run_episode, sample_action, visited_cells,
 };
+use crate::sharing::z::{ZAdvantage, ZShare, z_cells, z_samples};
 use crate::sharing::{SharedBatches, Variant, build_batches};
-use crate::zlearn::{ZAdvantage, ZShare, z_cells, z_samples};
 
 /// The methods, as named on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]

@@ -5,12 +5,12 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-use crate::backend::Backend;
-use crate::config::TrainConfig;
-use crate::error::Result;
-use crate::losses::Layout;
-use crate::methods::{Method, Timing};
-use crate::train::Run;
+use sef::backend::Backend;
+use sef::config::TrainConfig;
+use sef::error::Result;
+use sef::iteration::{Method, Timing};
+use sef::losses::Layout;
+use sef::train::Run;
 
 /// One benchmark case.
 #[derive(Clone, Debug)]

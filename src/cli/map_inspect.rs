@@ -3,11 +3,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::env::{Map, Oracle, OracleSource, distance_fields};
-use crate::error::Result;
-use crate::io::create_dir;
-use crate::plot::{Colorbar, GridPanel, PALETTE, heat, save_grids};
-use crate::zlearn::pairs;
+use sef::env::{Map, Oracle, OracleSource, distance_fields};
+use sef::error::Result;
+use sef::files::create_dir;
+use sef::plot::{Colorbar, GridPanel, PALETTE, heat, save_grids};
+use sef::sharing::z::pairs;
 
 /// Warnings for a map whose shortest paths do not fit in episodes of `max_steps` actions:
 /// one per task whose longest (or mean) shortest path to its goal exceeds it, naming the

@@ -2,9 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::Variant;
 use crate::env::N_ACTIONS;
 use crate::rollout::ActionStats;
-use crate::sharing::Variant;
 
 /// The unordered task pairs i < j, in the order of the Z networks.
 pub fn pairs(n_tasks: usize) -> Vec<(usize, usize)> {

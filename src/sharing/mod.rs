@@ -6,12 +6,14 @@
 //! (`r = π_i(a|s) / W_i(a|s)`), and zero elsewhere; so a sample is either kept with weight T
 //! or dropped.
 
+pub mod z;
+
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{N_ACTIONS, Oracle};
 use crate::rollout::{ActionStats, Sample};
-use crate::zlearn::ZShare;
+use z::ZShare;
 
 /// The two coherent variants of the authors' code (spec §9.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

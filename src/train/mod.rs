@@ -1,5 +1,7 @@
 //! A training run: config, seeds, the iteration loop, progress, `curves.csv`, checkpoints.
 
+pub mod checkpoint;
+
 use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -10,14 +12,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::agent::Agent;
-use crate::checkpoint;
 use crate::config::{Starts, TrainConfig};
 use crate::env::{DistanceField, Map, Oracle, StartSchedule, distance_fields};
 use crate::error::{Error, Result};
-use crate::io::{create_dir, write_atomic};
+use crate::files::{create_dir, write_atomic};
+use crate::iteration::{IterationLog, Method, Streams, World, iterate};
 use crate::losses::Layout;
-use crate::methods::{IterationLog, Method, Streams, World, iterate};
-use crate::zlearn::pairs;
+use crate::sharing::z::pairs;
 
 /// Set by the CLI's SIGINT/SIGTERM handler: runs stop cleanly after their next iteration.
 pub static STOP: AtomicBool = AtomicBool::new(false);

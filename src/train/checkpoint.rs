@@ -14,14 +14,14 @@ use burn::tensor::{DType, Tensor};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::{Run, stream};
 use crate::agent::Agent;
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::env::Map;
 use crate::error::{Error, Result, read_text};
-use crate::io::{create_dir, previous, replace_dir, write_atomic};
-use crate::methods::Method;
-use crate::train::{Run, stream};
+use crate::files::{create_dir, previous, replace_dir, write_atomic};
+use crate::iteration::Method;
 
 /// Bumped whenever the layout changes; newer checkpoints are refused, not misread.
 pub const FORMAT_VERSION: u32 = 1;

@@ -1,0 +1,38 @@
+//! `sef show-policy`: each task policy's most likely action per cell, drawn as arrows.
+
+use std::path::Path;
+
+use sef::Result;
+use sef::evaluate::greedy_action;
+use sef::files::create_dir;
+use sef::losses::Layout;
+use sef::plot::{Colorbar, GridPanel, heat, save_grids};
+use sef::train::Run;
+
+/// Draws each task policy's most likely action per cell as arrows, coloured by its
+/// probability, into `out/policy.png` and `.svg`.
+pub fn show_policy(run: &mut Run, out: &Path) -> Result<()> {
+    create_dir(out)?;
+    let snapshot = run.agent.snapshot(Layout::PerRow)?;
+    let panels: Vec<GridPanel> = snapshot
+        .pi
+        .iter()
+        .enumerate()
+        .map(|(k, pi)| GridPanel {
+            title: format!("task {k}"),
+            colors: pi.iter().map(|p| heat(p[greedy_action(p)], 0.0, 1.0)).collect(),
+            labels: vec![(run.map.goals[k], k.to_string())],
+            arrows: Some(pi.iter().map(greedy_action).collect()),
+        })
+        .collect();
+    let title = format!(
+        "{} on {}, iteration {}: most likely action",
+        run.config.method, run.map.name, run.iteration
+    );
+    let bar = Colorbar {
+        min: 0.0,
+        max: 1.0,
+        label: "probability of the drawn action".into(),
+    };
+    save_grids(&out.join("policy"), &run.map, &title, &panels, 2, Some(&bar))
+}
