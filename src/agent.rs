@@ -182,6 +182,32 @@ fn evaluate_nets(
     Ok((out, kept))
 }
 
+/// About how many bytes an agent's networks need while training on `map`: per network its
+/// parameters four times over (θ, the gradient, RMSProp's mean square, the copy a step makes)
+/// and its activations on every input row twice (the forward's, the backward's δ).
+pub fn memory_estimate(map: &Map, compound: bool, with_z: bool, hidden: &[usize]) -> f64 {
+    let (n, cells, size_m) = (map.n_tasks(), map.cells.len(), map.size_m());
+    let net = |d_in: usize, d_out: usize, rows: usize| {
+        let mut sizes = vec![d_in];
+        sizes.extend(hidden);
+        sizes.push(d_out);
+        let params: f64 = sizes.windows(2).map(|w| (w[0] as f64 + 1.0) * w[1] as f64).sum();
+        let acts: f64 = sizes[1..].iter().map(|&w| (rows * w) as f64).sum();
+        4.0 * (4.0 * params + 2.0 * acts)
+    };
+    let task_nets = if compound {
+        net(size_m + n, N_ACTIONS, n * cells) + net(size_m + n, 1, n * cells)
+    } else {
+        n as f64 * (net(size_m, N_ACTIONS, cells) + net(size_m, 1, cells))
+    };
+    let z_nets = if with_z {
+        pairs(n).len() as f64 * net(size_m, 2, cells)
+    } else {
+        0.0
+    };
+    task_nets + z_nets
+}
+
 impl Agent {
     /// Initialises every network from `rng` (the same seed gives the same weights).
     pub fn new(

@@ -134,7 +134,18 @@ impl TrainConfig {
             (1..=256).contains(&self.rollouts),
             &format!("1..=256 episodes per task, got {}", self.rollouts),
         )?;
-        field("iterations", self.iterations >= 1, "at least 1")?;
+        // Counts and seeds are written to TOML files, whose integers are i64.
+        let toml_max = i64::MAX as u64;
+        field(
+            "iterations",
+            self.iterations >= 1 && self.iterations as u64 <= toml_max,
+            &format!("1..={toml_max}, got {}", self.iterations),
+        )?;
+        field(
+            "seed",
+            self.seed <= toml_max,
+            &format!("at most {toml_max} (what a TOML integer holds), got {}", self.seed),
+        )?;
         field(
             "hidden",
             !self.hidden.is_empty() && self.hidden.iter().all(|&h| h > 0),
@@ -195,8 +206,16 @@ impl TrainConfig {
             self.goal_reward.is_finite(),
             &format!("a finite reward, got {}", self.goal_reward),
         )?;
-        field("checkpoint_every", self.checkpoint_every >= 1, "at least 1")?;
-        field("zmap_every", self.zmap_every >= 1, "at least 1")?;
+        for (name, v) in [
+            ("checkpoint_every", self.checkpoint_every),
+            ("zmap_every", self.zmap_every),
+        ] {
+            field(
+                name,
+                v >= 1 && v as u64 <= toml_max,
+                &format!("1..={toml_max}, got {v}"),
+            )?;
+        }
         Ok(())
     }
 

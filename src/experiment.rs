@@ -10,8 +10,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::config::TrainConfig;
+use crate::env::Map;
 use crate::error::{Error, Result, read_text};
-use crate::files::{create_dir, normalize, write_atomic};
+use crate::files::{lock_folder, normalize, write_atomic};
 use crate::iteration::Method;
 use crate::report::{ReportOptions, find_runs, write_report};
 use crate::train::Run;
@@ -63,6 +64,11 @@ pub struct ExperimentConfig {
     pub report: ReportConfig,
 }
 
+/// Whether no value of `xs` appears twice.
+fn distinct<T: PartialEq>(xs: &[T]) -> bool {
+    xs.iter().enumerate().all(|(i, x)| !xs[..i].contains(x))
+}
+
 /// One run of the grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Cell {
@@ -99,6 +105,24 @@ impl ExperimentConfig {
         field("methods", !cfg.methods.is_empty(), "at least one method")?;
         field("rollouts", !cfg.rollouts.is_empty(), "at least one value")?;
         field("seeds", !cfg.seeds.is_empty(), "at least one seed")?;
+        // Two cells with one name would share one run folder.
+        field(
+            "methods",
+            distinct(&cfg.methods),
+            &format!("no value twice, got {:?}", cfg.methods),
+        )?;
+        field(
+            "rollouts",
+            distinct(&cfg.rollouts),
+            &format!("no value twice, got {:?}", cfg.rollouts),
+        )?;
+        field(
+            "seeds",
+            distinct(&cfg.seeds),
+            &format!("no value twice, got {:?}", cfg.seeds),
+        )?;
+        // The map must load before any folder is made.
+        Map::load(&cfg.map)?;
         // Every cell's train config must be valid; check one per rollouts value now.
         for &e in &cfg.rollouts {
             cfg.train_config(
@@ -199,7 +223,7 @@ pub fn completed(dir: &Path) -> usize {
 /// Runs every pending cell of the shard with `jobs` worker threads, then (for the whole grid)
 /// the report. Returns the names of the cells that ran.
 pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progress: bool) -> Result<Vec<String>> {
-    create_dir(out)?;
+    let _lock = lock_folder(out)?;
     write_atomic(
         &out.join("experiment.toml"),
         toml::to_string(cfg).expect("configs serialize").as_bytes(),

@@ -41,6 +41,57 @@ fn temp_sibling(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
 }
 
+/// A short stable fingerprint of `bytes` (64-bit FNV-1a, hex): map identities and the
+/// checks of checkpoint files.
+pub fn fingerprint(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x}")
+}
+
+/// An advisory lock on a folder, held while this value lives; the operating system releases
+/// it when the process ends, however it ends, so a killed run leaves no stale lock.
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: fs::File,
+}
+
+/// Locks folder `dir` (made if missing) for this process: one sef process per output folder.
+/// Fails at once, naming the folder and the holder's PID, when another process holds it.
+pub fn lock_folder(dir: &Path) -> Result<FolderLock> {
+    create_dir(dir)?;
+    let path = dir.join(".sef.lock");
+    let mut file = fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(|e| Error::io(&path, e))?;
+    match file.try_lock() {
+        Ok(()) => {
+            let pid = std::process::id().to_string();
+            file.set_len(0)
+                .and_then(|()| file.write_all(pid.as_bytes()))
+                .map_err(|e| Error::io(&path, e))?;
+            Ok(FolderLock { _file: file })
+        }
+        Err(fs::TryLockError::WouldBlock) => {
+            let holder = fs::read_to_string(&path).unwrap_or_default();
+            let holder = holder.trim();
+            let holder = if holder.is_empty() { "unknown" } else { holder };
+            Err(Error::invalid(
+                dir.display().to_string(),
+                format!("in use by another sef process (PID {holder}); wait for it to finish or stop it"),
+            ))
+        }
+        Err(fs::TryLockError::Error(e)) => Err(Error::io(&path, e)),
+    }
+}
+
 /// Writes `bytes` to `path` atomically (temp file, fsync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = temp_sibling(path);

@@ -25,10 +25,19 @@ struct Cli {
     /// Threads for tensor operations within a run (flex's thread pool). One per run is the
     /// fastest at sef's sizes (docs/performance.md); experiments use the cores for parallel
     /// runs instead.
-    #[arg(long, global = true, default_value_t = 1)]
+    #[arg(long, global = true, default_value_t = 1, value_parser = at_least_one)]
     threads: usize,
     #[command(subcommand)]
     command: Command,
+}
+
+/// A count flag's value: a whole number of at least 1.
+fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        Ok(_) => Err("must be at least 1".into()),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 #[derive(Subcommand)]
@@ -43,7 +52,7 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Runs at a time (default: the number of cores).
-        #[arg(long)]
+        #[arg(long, value_parser = at_least_one)]
         jobs: Option<usize>,
         /// Run only shard I of N (0-based), e.g. --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT.
         #[arg(long)]
@@ -67,7 +76,7 @@ enum Command {
         #[arg(long)]
         checkpoint: PathBuf,
         /// Episodes per task from random starts (default 100); see --every-cell.
-        #[arg(long, default_value_t = 100)]
+        #[arg(long, default_value_t = 100, value_parser = at_least_one)]
         episodes: usize,
         /// One episode from every free cell instead of random starts.
         #[arg(long)]
@@ -182,6 +191,9 @@ struct TrainArgs {
     /// Continue the run in this folder from its latest checkpoint (other flags are ignored).
     #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out", "checkpoint_every"])]
     resume: Option<PathBuf>,
+    /// Replace the run already in --out: it is moved aside to <out>.old-K, not deleted.
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -248,7 +260,10 @@ fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
             config.method, config.rollouts, config.seed
         ))
     });
-    Ok((Run::new(config)?, out))
+    // Everything is checked before the folder is claimed.
+    let run = Run::new(config)?;
+    sef::train::claim_fresh_folder(&out, args.force)?;
+    Ok((run, out))
 }
 
 /// The config.toml of a run folder (or of the run above a checkpoint folder).

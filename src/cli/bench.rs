@@ -133,7 +133,8 @@ pub fn measure(
         map: maps.join(format!("{}.toml", case.map)),
         method: case.method,
         rollouts: case.rollouts,
-        iterations: usize::MAX,
+        // Unbounded in practice (the config must fit in TOML).
+        iterations: i64::MAX as usize,
         backend,
         ..TrainConfig::default()
     })?;

@@ -28,7 +28,7 @@ use serde::Deserialize;
 
 use super::paths::DistanceField;
 use crate::error::{Error, Result, read_text};
-use crate::files::normalize;
+use crate::files::{fingerprint, normalize};
 
 /// A cell `[x, y]` = [column, row], 0-based, counting the outer wall (spec §1.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -417,11 +417,6 @@ impl Map {
 
     /// A short stable fingerprint of the map text (FNV-1a), for checkpoints and reports.
     pub fn hash(&self) -> String {
-        let mut h: u64 = 0xcbf29ce484222325;
-        for b in self.source.bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x100000001b3);
-        }
-        format!("{h:016x}")
+        fingerprint(self.source.as_bytes())
     }
 }

@@ -50,18 +50,25 @@ impl RunData {
     }
 }
 
-/// Reads one run folder (`config.toml` and `curves.csv`).
-pub fn load_run(dir: &Path) -> Result<RunData> {
-    let config = TrainConfig::load(&dir.join("config.toml"))?;
-    let path = dir.join("curves.csv");
-    let text = read_text(&path)?;
+/// A run's `curves.csv` as the report needs it: env steps per iteration and redundant steps
+/// per task and iteration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curves {
+    pub env_steps: Vec<f64>,
+    pub redundant: Vec<Vec<f64>>,
+}
+
+/// Parses `curves.csv` text, checking what the report relies on: the columns it reads, one
+/// row per task 0..N-1 for every iteration 1, 2, ... in order, finite numbers, at least one
+/// complete iteration. Errors name `origin` and the line.
+pub fn parse_curves(text: &str, origin: &str) -> Result<Curves> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| {
         header
             .iter()
             .position(|h| *h == name)
-            .ok_or_else(|| Error::invalid(path.display().to_string(), format!("no column {name}")))
+            .ok_or_else(|| Error::invalid(origin.to_string(), format!("no column {name}")))
     };
     let (c_it, c_steps, c_task, c_red) = (
         col("iteration")?,
@@ -69,21 +76,67 @@ pub fn load_run(dir: &Path) -> Result<RunData> {
         col("task")?,
         col("redundant_steps")?,
     );
-    let mut env_steps = Vec::new();
-    let mut redundant: Vec<Vec<f64>> = Vec::new();
+    // (line, iteration, task, env steps, redundant steps) of every row.
+    let mut rows = Vec::new();
     for (n, line) in lines.enumerate() {
+        let at = || format!("{origin}: line {}", n + 2);
         let f: Vec<&str> = line.split(',').collect();
-        let bad = || Error::invalid(format!("{}: line {}", path.display(), n + 2), "malformed row");
-        let num = |i: usize| f.get(i).and_then(|s| s.parse::<f64>().ok()).ok_or_else(bad);
-        let (it, task) = (num(c_it)? as usize, num(c_task)? as usize);
-        if redundant.len() <= task {
-            redundant.resize(task + 1, Vec::new());
-        }
-        if env_steps.len() < it {
-            env_steps.push(num(c_steps)?);
-        }
-        redundant[task].push(num(c_red)?);
+        let num = |i: usize| {
+            f.get(i)
+                .and_then(|s| s.parse::<f64>().ok())
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| Error::invalid(at(), "malformed row (a missing or non-finite number)"))
+        };
+        let whole = |i: usize| {
+            f.get(i)
+                .and_then(|s| s.parse::<usize>().ok())
+                .ok_or_else(|| Error::invalid(at(), "malformed row (iteration and task are whole numbers)"))
+        };
+        rows.push((n + 2, whole(c_it)?, whole(c_task)?, num(c_steps)?, num(c_red)?));
     }
+    let Some(n_tasks) = rows.iter().map(|r| r.2 + 1).max() else {
+        return Err(Error::invalid(origin.to_string(), "no iterations"));
+    };
+    if n_tasks > rows.len() {
+        return Err(Error::invalid(
+            origin.to_string(),
+            format!("task {} but only {} rows: rows missing", n_tasks - 1, rows.len()),
+        ));
+    }
+    let mut env_steps = Vec::new();
+    let mut redundant = vec![Vec::new(); n_tasks];
+    for (r, &(line, it, task, steps, red)) in rows.iter().enumerate() {
+        let (want_it, want_task) = (r / n_tasks + 1, r % n_tasks);
+        if (it, task) != (want_it, want_task) {
+            return Err(Error::invalid(
+                format!("{origin}: line {line}"),
+                format!(
+                    "iteration {it}, task {task} where iteration {want_it}, task {want_task} should come ({n_tasks} tasks, one row each per iteration): rows missing or out of order"
+                ),
+            ));
+        }
+        if task == 0 {
+            env_steps.push(steps);
+        }
+        redundant[task].push(red);
+    }
+    if rows.len() % n_tasks != 0 {
+        return Err(Error::invalid(
+            origin.to_string(),
+            format!(
+                "the last iteration, {}, is incomplete: {n_tasks} tasks, fewer rows",
+                env_steps.len()
+            ),
+        ));
+    }
+    Ok(Curves { env_steps, redundant })
+}
+
+/// Reads one run folder (`config.toml` and `curves.csv`).
+pub fn load_run(dir: &Path) -> Result<RunData> {
+    let config = TrainConfig::load(&dir.join("config.toml"))?;
+    let path = dir.join("curves.csv");
+    let Curves { env_steps, redundant } = parse_curves(&read_text(&path)?, &path.display().to_string())?;
     Ok(RunData {
         dir: dir.to_path_buf(),
         config,
@@ -125,6 +178,34 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<RunData>> {
     found.sort();
     found.dedup();
     let runs: Vec<RunData> = found.iter().map(|d| load_run(d)).collect::<Result<_>>()?;
+    // One report is of one world: the same map (by name) and the same number of tasks.
+    let mut worlds: BTreeMap<(String, usize), Vec<String>> = BTreeMap::new();
+    for r in &runs {
+        let map = r
+            .config
+            .map
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        worlds
+            .entry((map, r.n_tasks()))
+            .or_default()
+            .push(r.dir.display().to_string());
+    }
+    if worlds.len() > 1 {
+        let list: Vec<String> = worlds
+            .iter()
+            .map(|((map, n), dirs)| format!("map {map} with {n} tasks: {} runs (e.g. {})", dirs.len(), dirs[0]))
+            .collect();
+        let names: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+        return Err(Error::invalid(
+            names.join(", "),
+            format!(
+                "runs of different maps cannot share a report; report them apart: {}",
+                list.join("; ")
+            ),
+        ));
+    }
     if runs.is_empty() {
         let names: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
         return Err(Error::invalid(

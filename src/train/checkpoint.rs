@@ -5,6 +5,7 @@
 //! Layout of `checkpoint/`: `meta.json`, `map.toml`, `curves.csv`, `zmaps.csv`,
 //! `nets/<name>.bpk`, `optim/<name>.bpk`.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use burn::module::{Module, ModuleMapper, Param};
@@ -20,7 +21,7 @@ use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::env::Map;
 use crate::error::{Error, Result, read_text};
-use crate::files::{create_dir, previous, replace_dir, write_atomic};
+use crate::files::{create_dir, fingerprint, previous, replace_dir, write_atomic};
 use crate::iteration::Method;
 
 /// Bumped whenever the layout changes; newer checkpoints are refused, not misread.
@@ -44,6 +45,46 @@ struct Meta {
     /// so it evaluates but cannot resume training.
     #[serde(default = "training_checkpoint")]
     optimizer_state: bool,
+    /// Length and fingerprint of the curve files, checked on load (absent in checkpoints
+    /// written before sef recorded them).
+    #[serde(default)]
+    files: BTreeMap<String, Stamp>,
+}
+
+/// What a file held when the checkpoint was written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Stamp {
+    bytes: usize,
+    fingerprint: String,
+}
+
+impl Stamp {
+    fn of(text: &str) -> Self {
+        Stamp {
+            bytes: text.len(),
+            fingerprint: fingerprint(text.as_bytes()),
+        }
+    }
+}
+
+/// Reads `name` from checkpoint folder `dir`, checked against its stamp in `stamps` if any.
+fn read_stamped(dir: &Path, name: &str, stamps: &BTreeMap<String, Stamp>) -> Result<String> {
+    let path = dir.join(name);
+    let text = read_text(&path)?;
+    if let Some(want) = stamps.get(name) {
+        let got = Stamp::of(&text);
+        if got != *want {
+            return Err(Error::invalid(
+                path.display().to_string(),
+                format!(
+                    "{} bytes with fingerprint {}, but the checkpoint recorded {} bytes with {}: the file is damaged or truncated",
+                    got.bytes, got.fingerprint, want.bytes, want.fingerprint
+                ),
+            ));
+        }
+    }
+    Ok(text)
 }
 
 fn training_checkpoint() -> bool {
@@ -86,6 +127,7 @@ fn write(run: &Run, dir: &Path, optimizer_state: bool) -> Result<()> {
     if optimizer_state {
         create_dir(&staged.join("optim"))?;
     }
+    let (curves, zmaps) = (run.curves_csv(), run.zmaps_csv());
     let meta = Meta {
         format_version: FORMAT_VERSION,
         sef_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -99,6 +141,10 @@ fn write(run: &Run, dir: &Path, optimizer_state: bool) -> Result<()> {
         shares_rng: run.shares.clone(),
         config: run.config.clone(),
         optimizer_state,
+        files: [("curves.csv", &curves), ("zmaps.csv", &zmaps)]
+            .into_iter()
+            .map(|(name, text)| (name.to_string(), Stamp::of(text)))
+            .collect(),
     };
     let record_err = |what: &str, e: burn::store::RecordError| {
         Error::invalid(what.to_string(), format!("could not serialise: {e:?}"))
@@ -117,8 +163,8 @@ fn write(run: &Run, dir: &Path, optimizer_state: bool) -> Result<()> {
         }
     }
     write_atomic(&staged.join("map.toml"), run.map.source.as_bytes())?;
-    write_atomic(&staged.join("curves.csv"), run.curves_csv().as_bytes())?;
-    write_atomic(&staged.join("zmaps.csv"), run.zmaps_csv().as_bytes())?;
+    write_atomic(&staged.join("curves.csv"), curves.as_bytes())?;
+    write_atomic(&staged.join("zmaps.csv"), zmaps.as_bytes())?;
     let json = serde_json::to_string_pretty(&meta).expect("meta serializes");
     write_atomic(&staged.join("meta.json"), json.as_bytes())?;
     replace_dir(&staged, dir)
@@ -246,8 +292,8 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
     run.env_steps = meta.env_steps;
     run.actions = meta.actions_rng;
     run.shares = meta.shares_rng;
-    run.curves = csv_body(&read_text(&dir.join("curves.csv"))?);
-    run.zmaps = csv_body(&read_text(&dir.join("zmaps.csv"))?);
+    run.curves = csv_body(&read_stamped(&dir, "curves.csv", &meta.files)?);
+    run.zmaps = csv_body(&read_stamped(&dir, "zmaps.csv", &meta.files)?);
     Ok(run)
 }
 

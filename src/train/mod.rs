@@ -3,7 +3,7 @@
 pub mod checkpoint;
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -11,11 +11,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::agent::Agent;
+use crate::agent::{Agent, memory_estimate};
 use crate::config::{Starts, TrainConfig};
 use crate::env::{DistanceField, Map, Oracle, StartSchedule, distance_fields};
 use crate::error::{Error, Result};
-use crate::files::{create_dir, write_atomic};
+use crate::files::{lock_folder, write_atomic};
 use crate::iteration::{IterationLog, Method, Streams, World, iterate};
 use crate::losses::Layout;
 use crate::sharing::z::pairs;
@@ -67,6 +67,66 @@ pub struct Run {
     pub layout: Layout,
 }
 
+/// Makes `out` ready for a fresh run. A folder that holds a run (its config or a checkpoint)
+/// is refused, with the command that continues it, unless `force`, which moves that run
+/// aside to `out.old-K` (nothing is deleted).
+pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<()> {
+    let lock = lock_folder(out)?;
+    let holds_run = out.join("config.toml").exists() || checkpoint::resolve(out).is_ok();
+    if !holds_run {
+        return Ok(());
+    }
+    let d = out.display();
+    if !force {
+        return Err(Error::invalid(
+            d.to_string(),
+            format!(
+                "holds a run already; continue it with `sef train --resume {d}`, or add --force to move it aside and start afresh"
+            ),
+        ));
+    }
+    let aside = (1..)
+        .map(|k| PathBuf::from(format!("{d}.old-{k}")))
+        .find(|p| !p.exists())
+        .expect("a free name");
+    // Renamed with its lock: the fresh run makes and locks a new folder.
+    std::fs::rename(out, &aside).map_err(|e| Error::io(out, e))?;
+    drop(lock);
+    eprintln!("moved the run in {d} aside to {}", aside.display());
+    Ok(())
+}
+
+/// Refuses networks too large for this machine's memory, before any is allocated.
+fn check_memory(config: &TrainConfig, map: &Map) -> Result<()> {
+    let need = memory_estimate(
+        map,
+        config.method == Method::Compound,
+        config.method == Method::Z,
+        &config.hidden,
+    );
+    match total_memory() {
+        Some(have) if need > have => Err(Error::invalid(
+            "config field `hidden`",
+            format!(
+                "networks of hidden widths {:?} on map {} need about {:.1} GB to train, more than this machine's {:.1} GB of memory",
+                config.hidden,
+                map.name,
+                need / 1e9,
+                have / 1e9
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// This machine's memory in bytes (Linux's /proc/meminfo; None elsewhere).
+fn total_memory() -> Option<f64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
 /// The seeded generator of one stream.
 pub fn stream(seed: u64, id: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -79,6 +139,7 @@ impl Run {
     pub fn new(config: TrainConfig) -> Result<Run> {
         config.validate()?;
         let map = Map::load(&config.map)?;
+        check_memory(&config, &map)?;
         let agent = Agent::new(
             &map,
             config.method == Method::Compound,
@@ -227,7 +288,7 @@ impl Run {
                 "this is a model export without optimizer state: it evaluates but cannot resume training",
             ));
         }
-        create_dir(out)?;
+        let _lock = lock_folder(out)?;
         write_atomic(&out.join("config.toml"), self.config.to_toml().as_bytes())?;
         while !self.done() {
             let log = self.step()?;

@@ -99,7 +99,16 @@ fn experiment_runs_resumes_and_reports() {
     let mut fields: Vec<String> = lines[1].split(',').map(String::from).collect();
     fields[3] = "999".into();
     lines[1] = fields.join(",");
-    std::fs::write(&saved, lines.join("\n") + "\n").unwrap();
+    let marked = lines.join("\n") + "\n";
+    std::fs::write(&saved, &marked).unwrap();
+    // The checkpoint's stamp of its curves must follow the edit, or the resume refuses them.
+    let meta_path = cell.join("checkpoint/meta.json");
+    let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&meta_path).unwrap()).unwrap();
+    meta["files"]["curves.csv"] = serde_json::json!({
+        "bytes": marked.len(),
+        "fingerprint": sef::files::fingerprint(marked.as_bytes()),
+    });
+    std::fs::write(&meta_path, meta.to_string()).unwrap();
     let again = experiment::run(&cfg, &out, 1, Shard::ALL, false).unwrap();
     assert_eq!(again, vec!["z-e3-s2".to_string()]);
     let resumed = std::fs::read_to_string(cell.join("curves.csv")).unwrap();

@@ -1,4 +1,5 @@
-//! Property tests: the map parser and the config loaders never panic, whatever the input.
+//! Property tests: the map parser, the config loaders and the report's curves reader never
+//! panic, whatever the input.
 
 use proptest::prelude::*;
 
@@ -33,6 +34,22 @@ fn mutated(base: String) -> impl Strategy<Value = String> {
     })
 }
 
+/// A valid `curves.csv` of 3 iterations of 2 tasks.
+fn valid_curves() -> String {
+    let mut s = String::from(sef::train::CURVE_HEADER);
+    for it in 1..=3 {
+        for task in 0..2 {
+            s.push_str(&format!(
+                "\n{it},{},{task},{}.5,{}.5,-0.3,0.5,10,2,1,0.1,0.2",
+                it * 40,
+                10 - it,
+                11 - it
+            ));
+        }
+    }
+    s + "\n"
+}
+
 fn cases() -> u32 {
     std::env::var("PROPTEST_CASES")
         .ok()
@@ -55,10 +72,26 @@ proptest! {
     }
 
     #[test]
+    fn curves_reader_never_panics_and_keeps_its_shape(text in mutated(valid_curves())) {
+        if let Ok(c) = sef::report::parse_curves(&text, "fuzz.csv") {
+            // Whatever it accepts has a value for every task at every iteration.
+            prop_assert!(!c.env_steps.is_empty());
+            prop_assert!(c.redundant.iter().all(|r| r.len() == c.env_steps.len()));
+        }
+    }
+
+    #[test]
     fn config_loaders_never_panic(text in mutated("map = \"m.toml\"\nmethod = \"z\"\nrollouts = 8\nz_c = 0.3\nhidden = [256, 256]\n".to_string())) {
         if let Ok(c) = TrainConfig::parse(&text, "fuzz.toml") {
             let _ = c.validate();
         }
         let _ = ExperimentConfig::parse(&text, "fuzz.toml", std::path::Path::new("."));
     }
+}
+
+#[test]
+fn the_fuzzed_curves_start_valid() {
+    let c = sef::report::parse_curves(&valid_curves(), "valid.csv").unwrap();
+    assert_eq!(c.env_steps, vec![40.0, 80.0, 120.0]);
+    assert_eq!(c.redundant, vec![vec![9.5, 8.5, 7.5]; 2]);
 }

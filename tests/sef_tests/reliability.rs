@@ -23,6 +23,10 @@ fn write_config(dir: &Path) -> std::path::PathBuf {
 }
 
 fn train(config: &Path, out: &Path) -> Child {
+    train_with(config, out, &[])
+}
+
+fn train_with(config: &Path, out: &Path, extra: &[&str]) -> Child {
     sef_command()
         .args([
             "train",
@@ -32,6 +36,7 @@ fn train(config: &Path, out: &Path) -> Child {
             "--out",
             out.to_str().unwrap(),
         ])
+        .args(extra)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -73,12 +78,13 @@ fn sigkill_at_random_moments_then_resume_gives_the_uninterrupted_run() {
         child.kill().unwrap();
         child.wait().unwrap();
         kills += 1;
-        // Before the first checkpoint there is nothing to resume: start again.
+        // Before the first checkpoint there is nothing to resume: start again (the folder
+        // holds the killed run's config, so it takes --force).
         let resumable = sef::train::checkpoint::resolve(&killed).is_ok();
         child = if resumable {
             resume(&killed)
         } else {
-            train(&config, &killed)
+            train_with(&config, &killed, &["--force"])
         };
     }
     assert!(kills >= 3, "only {kills} kills: the run was too quick to test");
@@ -160,6 +166,62 @@ fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
             "config field `z_c`: expected a confidence bound in [0, 1), got 1",
         ),
         (
+            vec!["train", "--seed", "9223372036854775808", "--iterations", "1"],
+            1,
+            "config field `seed`: expected at most 9223372036854775807 (what a TOML integer holds), got 9223372036854775808",
+        ),
+        (
+            vec!["train", "--iterations", "18446744073709551615"],
+            1,
+            "config field `iterations`: expected 1..=9223372036854775807, got 18446744073709551615",
+        ),
+        (
+            vec!["train", "--config", "{dir}/huge.toml"],
+            1,
+            "config field `hidden`: networks of hidden widths [100000, 100000] on map map1 need about",
+        ),
+        (
+            vec!["--threads", "0", "train"],
+            2,
+            "invalid value '0' for '--threads <THREADS>': must be at least 1",
+        ),
+        (
+            vec!["experiment", "--jobs", "0"],
+            2,
+            "invalid value '0' for '--jobs <JOBS>': must be at least 1",
+        ),
+        (
+            vec!["eval", "--checkpoint", "{dir}/good", "--episodes", "0"],
+            2,
+            "invalid value '0' for '--episodes <EPISODES>': must be at least 1",
+        ),
+        (
+            vec!["experiment", "{dir}/exp-dup.toml", "--out", "{dir}/dup-out"],
+            1,
+            "exp-dup.toml: field `seeds`: expected no value twice, got [1, 1]",
+        ),
+        (
+            vec!["experiment", "{dir}/exp-nomap.toml", "--out", "{dir}/nomap-out"],
+            1,
+            "nope.toml",
+        ),
+        (
+            vec!["report", "{dir}/rep-missing"],
+            1,
+            "curves.csv: line 3: iteration 2, task 0 where iteration 1, task 1 should come (2 tasks, one row each per iteration)",
+        ),
+        (vec!["report", "{dir}/rep-empty"], 1, "curves.csv: no iterations"),
+        (
+            vec!["report", "{dir}/rep-mixed"],
+            1,
+            "runs of different maps cannot share a report; report them apart: map map1",
+        ),
+        (
+            vec!["train", "--resume", "{dir}/cutcurves"],
+            1,
+            "bytes with fingerprint",
+        ),
+        (
             vec!["train", "--config", "{dir}/steps.toml"],
             1,
             "config field `max_steps`: expected 1..=100000 actions per episode, got 0",
@@ -182,7 +244,7 @@ fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
         (
             vec!["train", "--iterations", "0"],
             1,
-            "config field `iterations`: expected at least 1",
+            "config field `iterations`: expected 1..=9223372036854775807, got 0",
         ),
         (
             vec!["train", "--config", "{dir}/badmethod.toml"],
@@ -310,6 +372,7 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     w("zc.toml", "z_c = 1.0\n".into());
     w("type.toml", "rollouts = \"eight\"\n".into());
     w("steps.toml", "max_steps = 0\n".into());
+    w("huge.toml", "hidden = [100000, 100000]\n".into());
     w("reward.toml", "goal_reward = inf\n".into());
     w("badmethod.toml", "method = \"sarsa\"\n".into());
     w(
@@ -326,6 +389,8 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     w("exp-empty.toml", exp("").replace("methods = [\"z\"]", "methods = []"));
     w("exp-seed.toml", exp("[train]\nseed = 3\n"));
     w("exp-key.toml", exp("").replace("iterations = 2", "iteration = 2"));
+    w("exp-dup.toml", exp("").replace("seeds = [1]", "seeds = [1, 1]"));
+    w("exp-nomap.toml", exp("").replace("map1.toml", "nope.toml"));
     std::fs::create_dir_all(d.join("empty")).unwrap();
     // Checkpoints: a real one, then damaged copies.
     let good = d.join("good");
@@ -367,6 +432,43 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     )
     .unwrap();
 
+    // Report inputs: a run with one task's rows gone, one with a header only, and a folder
+    // with runs of two maps.
+    let run_with = |name: &str, curves: &str, config: &str| {
+        let to = d.join(name);
+        std::fs::create_dir_all(&to).unwrap();
+        std::fs::write(to.join("curves.csv"), curves).unwrap();
+        std::fs::write(to.join("config.toml"), config).unwrap();
+    };
+    let good_curves = std::fs::read_to_string(good.join("curves.csv")).unwrap();
+    let good_config = std::fs::read_to_string(good.join("config.toml")).unwrap();
+    let mut lines: Vec<&str> = good_curves.lines().collect();
+    lines.remove(2); // iteration 1, task 1
+    run_with("rep-missing/r", &(lines.join("\n") + "\n"), &good_config);
+    run_with(
+        "rep-empty/r",
+        &(good_curves.lines().next().unwrap().to_string() + "\n"),
+        &good_config,
+    );
+    run_with("rep-mixed/a", &good_curves, &good_config);
+    let map2 = repo("configs/maps/map2.toml");
+    let other_config = good_config
+        .lines()
+        .map(|l| {
+            if l.starts_with("map = ") {
+                format!("map = {map2:?}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    run_with("rep-mixed/b", &good_curves, &other_config);
+    // A checkpoint whose curves lost their last rows.
+    let cut = copy("cutcurves").join("curves.csv");
+    let curves = std::fs::read_to_string(&cut).unwrap();
+    std::fs::write(&cut, &curves[..curves.len() - 40]).unwrap();
+
     let cases = bad_inputs();
     assert!(cases.len() >= 25);
     for (args, code, expected) in cases {
@@ -403,4 +505,199 @@ fn a_numerical_fault_names_the_network_and_iteration_and_keeps_the_last_checkpoi
     // The last checkpoint is from before the fault and loads.
     let last = sef::train::checkpoint::load(dir.path()).unwrap();
     assert!(last.iteration >= 1 && last.iteration < 50, "{}", last.iteration);
+}
+
+/// Waits until `pid` holds the lock of `dir` (its lock file names it).
+fn wait_for_lock(dir: &Path, pid: u32) {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while std::fs::read_to_string(dir.join(".sef.lock")).ok().as_deref() != Some(pid.to_string().as_str()) {
+        assert!(Instant::now() < deadline, "no lock taken on {}", dir.display());
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn a_second_process_on_a_run_folder_refuses_at_once_and_the_first_ends_as_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_config(dir.path());
+    let straight = dir.path().join("straight");
+    assert!(train(&config, &straight).wait().unwrap().success());
+    let out = dir.path().join("run");
+    let first = train(&config, &out);
+    wait_for_lock(&out, first.id());
+    // A second fresh run, a resume and an experiment's report all meet the lock.
+    let t = Instant::now();
+    let second = train(&config, &out).wait_with_output().unwrap();
+    assert_eq!(second.status.code(), Some(1), "{}", text(&second));
+    let msg = text(&second);
+    assert!(
+        msg.contains(&format!("in use by another sef process (PID {})", first.id())) && !msg.contains("panicked"),
+        "{msg}"
+    );
+    let again = resume(&out).wait_with_output().unwrap();
+    assert_eq!(again.status.code(), Some(1), "{}", text(&again));
+    assert!(t.elapsed() < Duration::from_secs(10), "the refusals waited");
+    let o = first.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let a = std::fs::read_to_string(straight.join("curves.csv")).unwrap();
+    let b = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    assert_eq!(a, b, "the first run ends as it would alone");
+    // A SIGKILLed holder leaves no stale lock: the next process gets its folder at once.
+    let other = dir.path().join("other");
+    let mut killed = train(&config, &other);
+    wait_for_lock(&other, killed.id());
+    killed.kill().unwrap();
+    killed.wait().unwrap();
+    let after = train_with(&config, &other, &["--force", "--iterations", "3"])
+        .wait_with_output()
+        .unwrap();
+    assert!(after.status.success(), "{}", text(&after));
+}
+
+#[test]
+fn a_fresh_run_never_overwrites_a_run_without_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_config(dir.path());
+    let out = dir.path().join("run");
+    let short = ["--iterations", "3"];
+    assert!(train_with(&config, &out, &short).wait().unwrap().success());
+    let before = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    let o = train_with(&config, &out, &["--iterations", "5"])
+        .wait_with_output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let d = out.display();
+    assert!(
+        text(&o).contains(&format!(
+            "holds a run already; continue it with `sef train --resume {d}`, or add --force"
+        )),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("curves.csv")).unwrap(),
+        before,
+        "untouched"
+    );
+    // --force moves the old run aside, whole, and starts afresh.
+    let o = train_with(&config, &out, &["--iterations", "5", "--force"])
+        .wait_with_output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let aside = dir.path().join("run.old-1");
+    assert_eq!(std::fs::read_to_string(aside.join("curves.csv")).unwrap(), before);
+    assert_eq!(sef::train::checkpoint::load(&aside).unwrap().iteration, 3);
+    assert_eq!(sef::train::checkpoint::load(&out).unwrap().iteration, 5);
+}
+
+#[test]
+fn a_refused_config_leaves_no_output_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = sef_command()
+        .args(["train", "--seed", "9223372036854775808", "--iterations", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(!out.exists(), "an output folder was made for a refused run");
+    let exp = dir.path().join("exp");
+    let cfg = dir.path().join("e.toml");
+    std::fs::write(
+        &cfg,
+        "name = \"e\"\nmap = \"nope.toml\"\nmethods = [\"z\"]\nrollouts = [2]\nseeds = [1]\niterations = 2\n",
+    )
+    .unwrap();
+    let o = sef_command()
+        .arg("experiment")
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&exp)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("nope.toml") && !exp.exists(), "{}", text(&o));
+}
+
+/// A small tmpfs mounted on a scratch folder for the life of the value (None where this
+/// process may not mount, e.g. without root).
+struct SmallDisk {
+    dir: tempfile::TempDir,
+}
+
+impl SmallDisk {
+    fn mount(bytes: usize) -> Option<SmallDisk> {
+        let dir = tempfile::tempdir().unwrap();
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+            .arg(dir.path())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then_some(SmallDisk { dir })
+    }
+
+    fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    /// Fills the disk but for about `left` bytes.
+    fn fill(&self, left: u64) {
+        let stat = Command::new("df")
+            .args(["--output=avail", "-B1"])
+            .arg(self.path())
+            .output()
+            .unwrap();
+        let avail: u64 = String::from_utf8_lossy(&stat.stdout)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        let filler = vec![0u8; avail.saturating_sub(left) as usize];
+        std::fs::write(self.path().join("filler"), filler).unwrap();
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(self.dir.path()).status();
+    }
+}
+
+#[test]
+fn a_full_disk_stops_the_run_with_the_path_and_keeps_the_last_checkpoint() {
+    let Some(disk) = SmallDisk::mount(8 << 20) else {
+        eprintln!("skipped: this process cannot mount a tmpfs");
+        return;
+    };
+    let config = write_config(disk.path());
+    let out = disk.path().join("run");
+    let o = train_with(&config, &out, &["--iterations", "7"])
+        .wait_with_output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    // Room for the config, not for the next checkpoint's networks.
+    disk.fill(16 << 10);
+    let o = sef_command()
+        .args(["train", "--quiet", "--resume"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let msg = text(&o);
+    assert!(
+        msg.contains("No space left on device") && msg.contains(out.to_str().unwrap()) && !msg.contains("panicked"),
+        "{msg}"
+    );
+    // The checkpoint before the fault is whole, and the run continues once there is room.
+    assert_eq!(sef::train::checkpoint::load(&out).unwrap().iteration, 7);
+    std::fs::remove_file(disk.path().join("filler")).unwrap();
+    let o = sef_command()
+        .args(["train", "--quiet", "--resume"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
 }
