@@ -6,6 +6,7 @@ use std::sync::Arc;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use rand::Rng;
+use rayon::prelude::*;
 
 use crate::env::{Map, N_ACTIONS};
 use crate::error::{Error, Result};
@@ -150,33 +151,43 @@ fn evaluate_nets(
     layout: Layout,
     probs: bool,
 ) -> Result<(Vec<Vec<f32>>, Vec<Evaluated>)> {
+    // The networks are independent: evaluated side by side on the run's threads, each by
+    // the same arithmetic as alone.
+    let evaluated: Vec<Result<(Vec<f32>, Evaluated)>> = nets
+        .par_iter()
+        .zip(rows_of)
+        .map(|(trained, rows)| {
+            let input = if rows.len() == all_rows.len() {
+                all_rows.clone()
+            } else {
+                Arc::new(all_rows.select(&rows))
+            };
+            let outputs = match layout {
+                Layout::PerRow => trained.net.forward(&input),
+                Layout::PerSample => trained.net.forward_reference(&input),
+            };
+            let raw: Vec<f32> = outputs.clone().into_data().try_to_vec().expect("f32 network outputs");
+            let values = if probs {
+                softmax_rows(&raw, outputs.dims()[1])
+            } else {
+                raw
+            };
+            if values.iter().any(|x| !x.is_finite()) {
+                return Err(Error::Numerical(format!(
+                    "network {} outputs NaN or infinity at the iteration's snapshot",
+                    trained.name
+                )));
+            }
+            Ok((values, Evaluated { rows, outputs }))
+        })
+        .collect();
     let mut out = Vec::with_capacity(nets.len());
     let mut kept = Vec::new();
-    for (trained, rows) in nets.iter().zip(rows_of) {
-        let input = if rows.len() == all_rows.len() {
-            all_rows.clone()
-        } else {
-            Arc::new(all_rows.select(&rows))
-        };
-        let outputs = match layout {
-            Layout::PerRow => trained.net.forward(&input),
-            Layout::PerSample => trained.net.forward_reference(&input),
-        };
-        let raw: Vec<f32> = outputs.clone().into_data().try_to_vec().expect("f32 network outputs");
-        let values = if probs {
-            softmax_rows(&raw, outputs.dims()[1])
-        } else {
-            raw
-        };
-        if values.iter().any(|x| !x.is_finite()) {
-            return Err(Error::Numerical(format!(
-                "network {} outputs NaN or infinity at the iteration's snapshot",
-                trained.name
-            )));
-        }
+    for e in evaluated {
+        let (values, evaluated) = e?;
         out.push(values);
         if layout == Layout::PerRow {
-            kept.push(Evaluated { rows, outputs });
+            kept.push(evaluated);
         }
     }
     Ok((out, kept))
@@ -430,15 +441,21 @@ impl Agent {
         let losses = self.losses(snapshot, targets)?;
         let mut report = UpdateLosses::default();
         let (np, nv) = (targets.policy.len(), targets.value.len());
-        for (idx, (trained, loss)) in self.all_mut().zip(losses).enumerate() {
-            let value = match loss {
+        // Each network's backward pass and step, side by side on the run's threads: the
+        // networks share nothing, so each comes out as it would alone.
+        let nets: Vec<(&mut Trained, _)> = self.all_mut().zip(losses).collect();
+        let values: Vec<f32> = nets
+            .into_par_iter()
+            .map(|(trained, loss)| match loss {
                 Some((value, loss)) => {
                     let grads = trained.gradients(loss);
                     trained.step(grads);
                     value
                 }
                 None => f32::NAN,
-            };
+            })
+            .collect();
+        for (idx, value) in values.into_iter().enumerate() {
             match idx {
                 i if i < np => report.policy.push(value),
                 i if i < np + nv => report.value.push(value),

@@ -14,8 +14,8 @@ unsafe extern "C" {
 /// `mi_option_purge_delay` in mimalloc v3's `mi_option_e`; -1 keeps freed pages.
 const MI_OPTION_PURGE_DELAY: std::ffi::c_int = 15;
 
-/// Sets the allocator's purging off and the size of the global rayon pool (flex's intra-op
-/// threads). Fails if the pool was already built.
+/// Sets the allocator's purging off and the size of the global rayon pool: the threads a
+/// run's networks share (and flex's own ops). Fails if the pool was already built.
 pub fn configure(threads: usize) -> Result<(), String> {
     // SAFETY: a plain option setter of the linked allocator, called before any thread starts.
     unsafe { mi_option_set(MI_OPTION_PURGE_DELAY, -1) };

@@ -22,11 +22,11 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
     about = "Sharing Experience Framework (Vuong et al., IJCAI-19) for multi-task RL"
 )]
 struct Cli {
-    /// Threads for tensor operations within a run (flex's thread pool). One per run is the
-    /// fastest at sef's sizes (docs/performance.md); experiments use the cores for parallel
-    /// runs instead.
-    #[arg(long, global = true, default_value_t = 1, value_parser = at_least_one)]
-    threads: usize,
+    /// Threads of the process: a run's networks are evaluated and trained side by side on
+    /// them (each network's arithmetic is the same on any number), and an experiment's runs
+    /// share them [default: the machine's cores].
+    #[arg(long, global = true, value_parser = at_least_one)]
+    threads: Option<usize>,
     #[command(subcommand)]
     command: Command,
 }
@@ -442,7 +442,10 @@ fn run(cli: Cli) -> sef::Result<()> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Before any tensor work: the global pool can only be set once.
-    if let Err(e) = sef::cpu::configure(cli.threads) {
+    let threads = cli
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if let Err(e) = sef::cpu::configure(threads) {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }

@@ -242,3 +242,30 @@ fn the_default_experiment_runs_from_any_folder_with_normalised_paths() {
         "{map}"
     );
 }
+
+#[test]
+fn threads_flag_changes_nothing_but_speed() {
+    let dir = tempfile::tempdir().unwrap();
+    let curves = |threads: &str| {
+        let out = dir.path().join(format!("t{threads}"));
+        let o = sef(&[
+            "--threads",
+            threads,
+            "train",
+            "--map",
+            "configs/maps/map2.toml",
+            "--method",
+            "oracle",
+            "--rollouts",
+            "3",
+            "--iterations",
+            "15",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        std::fs::read_to_string(out.join("curves.csv")).unwrap()
+    };
+    assert_eq!(curves("1"), curves("2"));
+}

@@ -163,3 +163,37 @@ fn the_episode_rules_are_the_configs() {
     }
     assert!(failed > 0, "some task never reached its goal in 3 actions");
 }
+
+#[test]
+fn any_number_of_threads_gives_the_same_run_bit_for_bit() {
+    // A run's networks go side by side on its threads; each network's arithmetic is the same
+    // on any number of them, so the curves, Z maps and weights are identical. Map 2 `z` (14
+    // networks), 30 iterations, on pools of 1, 2 and 3 threads.
+    let run_on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut run = Run::new(TrainConfig {
+                map: repo("configs/maps/map2.toml"),
+                method: Method::Z,
+                rollouts: 4,
+                iterations: 30,
+                zmap_every: 10,
+                seed: 3,
+                ..TrainConfig::default()
+            })
+            .unwrap();
+            while !run.done() {
+                run.step().unwrap();
+            }
+            (run.curves_csv(), run.zmaps_csv(), weights(&run))
+        })
+    };
+    let one = run_on(1);
+    assert!(one.1.lines().count() > 1000, "Z maps recorded");
+    for threads in [2, 3] {
+        let other = run_on(threads);
+        assert_eq!(one.0, other.0, "curves on {threads} threads");
+        assert_eq!(one.1, other.1, "Z maps on {threads} threads");
+        assert!(one.2 == other.2, "weights on {threads} threads");
+    }
+}

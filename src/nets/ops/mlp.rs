@@ -86,9 +86,6 @@ impl<'a> View<'a> {
     }
 }
 
-/// Products below this many multiply-adds stay on one thread (flex's threshold).
-const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
-
 /// `a·b` into a fresh row-major `[a.rows, b.cols]` buffer.
 fn matmul(a: View, b: View) -> Vec<f32> {
     let (m, k, n) = (a.rows, a.cols, b.cols);
@@ -100,11 +97,6 @@ fn matmul(a: View, b: View) -> Vec<f32> {
     if m == 0 || n == 0 || k == 0 {
         return vec![0.0; m * n];
     }
-    let parallelism = if rayon::current_num_threads() > 1 && m * n * k >= PARALLEL_THRESHOLD {
-        gemm::Parallelism::Rayon(0)
-    } else {
-        gemm::Parallelism::None
-    };
     let mut dst: Vec<f32> = Vec::with_capacity(m * n);
     // SAFETY: the assert above keeps every element gemm reads (a: m×k, b: k×n, at their
     // strides) inside its slice. dst has room for m×n row-major elements; with `read_dst`
@@ -130,7 +122,9 @@ fn matmul(a: View, b: View) -> Vec<f32> {
             false,
             false,
             false,
-            parallelism,
+            // One thread per product: a run's threads go to its networks, each network's
+            // arithmetic stays the same whatever their number.
+            gemm::Parallelism::None,
         );
         dst.set_len(m * n);
     }
