@@ -424,6 +424,14 @@ fn run(cli: Cli) -> sef::Result<()> {
             for w in cli::map_inspect::path_length_warnings(&map, max_steps) {
                 println!("warning: {w}");
             }
+            if let Some(table) = &map.start_table {
+                let starts = sef::env::StartSchedule::load_table(&map, table)?;
+                println!(
+                    "  start table {}: {} starts per iteration",
+                    table.display(),
+                    starts.max_episodes()
+                );
+            }
             println!("ok: {} is a valid map", file.display());
             Ok(())
         }

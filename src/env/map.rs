@@ -291,6 +291,12 @@ impl Map {
             let mut m = vec![false; n * n];
             let mut seen = vec![false; n];
             for g in &gs {
+                if g.is_empty() {
+                    return Err(Error::invalid(
+                        format!("{origin}: sharing.{key}"),
+                        "an empty group []; every group holds at least one task",
+                    ));
+                }
                 if let Some(&t) = g.iter().find(|&&t| t >= n) {
                     return Err(Error::invalid(
                         format!("{origin}: sharing.{key}"),
@@ -376,6 +382,12 @@ impl Map {
                     }
                 }
             }
+        }
+        if let Some(unused) = matrices.keys().find(|c| !letter.contains(c)) {
+            return Err(Error::invalid(
+                format!("{origin}: sharing.{unused}"),
+                format!("region letter {unused:?} is on no cell of the regions grid; remove it or place it"),
+            ));
         }
         Ok(Regions {
             letter,

@@ -222,6 +222,17 @@ fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
             "bytes with fingerprint",
         ),
         (
+            vec!["map", "check", "{dir}/emptygroup.toml"],
+            1,
+            "emptygroup.toml: sharing.a: an empty group []; every group holds at least one task",
+        ),
+        (
+            vec!["map", "check", "{dir}/unusedletter.toml"],
+            1,
+            "unusedletter.toml: sharing.b: region letter 'b' is on no cell of the regions grid",
+        ),
+        (vec!["map", "check", "{dir}/badtable.toml"], 1, "badstarts.txt"),
+        (
             vec!["train", "--config", "{dir}/steps.toml"],
             1,
             "config field `max_steps`: expected 1..=100000 actions per episode, got 0",
@@ -373,6 +384,18 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     w("type.toml", "rollouts = \"eight\"\n".into());
     w("steps.toml", "max_steps = 0\n".into());
     w("huge.toml", "hidden = [100000, 100000]\n".into());
+    let two_tasks =
+        "name = \"r\"\ngrid = \"\"\"\n#####\n#0.1#\n#####\n\"\"\"\nregions = \"\"\"\n#####\n#aaa#\n#####\n\"\"\"\n";
+    w("emptygroup.toml", format!("{two_tasks}[sharing]\na = [[0, 1], []]\n"));
+    w(
+        "unusedletter.toml",
+        format!("{two_tasks}[sharing]\na = [[0, 1]]\nb = [[0], [1]]\n"),
+    );
+    w("badstarts.txt", "9,9\n".into());
+    w(
+        "badtable.toml",
+        format!("{two_tasks}start_table = \"badstarts.txt\"\n[sharing]\na = [[0, 1]]\n"),
+    );
     w("reward.toml", "goal_reward = inf\n".into());
     w("badmethod.toml", "method = \"sarsa\"\n".into());
     w(
