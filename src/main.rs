@@ -262,7 +262,9 @@ fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
     });
     // Everything is checked before the folder is claimed.
     let run = Run::new(config)?;
-    sef::train::claim_fresh_folder(&out, args.force)?;
+    if let Some(aside) = sef::train::claim_fresh_folder(&out, args.force)? {
+        eprintln!("moved the run in {} aside to {}", out.display(), aside.display());
+    }
     Ok((run, out))
 }
 

@@ -69,12 +69,12 @@ pub struct Run {
 
 /// Makes `out` ready for a fresh run. A folder that holds a run (its config or a checkpoint)
 /// is refused, with the command that continues it, unless `force`, which moves that run
-/// aside to `out.old-K` (nothing is deleted).
-pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<()> {
+/// aside to `out.old-K` (nothing is deleted) and returns where it went.
+pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<Option<PathBuf>> {
     let lock = lock_folder(out)?;
     let holds_run = out.join("config.toml").exists() || checkpoint::resolve(out).is_ok();
     if !holds_run {
-        return Ok(());
+        return Ok(None);
     }
     let d = out.display();
     if !force {
@@ -92,8 +92,7 @@ pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<()> {
     // Renamed with its lock: the fresh run makes and locks a new folder.
     std::fs::rename(out, &aside).map_err(|e| Error::io(out, e))?;
     drop(lock);
-    eprintln!("moved the run in {d} aside to {}", aside.display());
-    Ok(())
+    Ok(Some(aside))
 }
 
 /// Refuses networks too large for this machine's memory, before any is allocated.
