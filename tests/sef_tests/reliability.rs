@@ -724,3 +724,77 @@ fn a_full_disk_stops_the_run_with_the_path_and_keeps_the_last_checkpoint() {
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
 }
+
+#[test]
+fn sigkill_during_an_experiment_and_its_report_then_rerun_completes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("exp.toml");
+    let map = repo("configs/maps/map1.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "name = \"k\"\nmap = {map:?}\nmethods = [\"independent\", \"z\"]\nrollouts = [2]\nseeds = [1, 2]\niterations = 150\n[train]\nhidden = [16]\ncheckpoint_every = 10\n"
+        ),
+    )
+    .unwrap();
+    let experiment = |out: &Path| {
+        sef_command()
+            .args([
+                "experiment",
+                cfg.to_str().unwrap(),
+                "--quiet",
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let straight = dir.path().join("straight");
+    assert!(experiment(&straight).wait().unwrap().success());
+    let killed = dir.path().join("killed");
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut kills = 0;
+    loop {
+        let mut child = experiment(&killed);
+        let deadline = Instant::now() + Duration::from_millis(rng.random_range(50..400));
+        while Instant::now() < deadline && child.try_wait().unwrap().is_none() {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            assert!(status.success(), "the experiment failed after {kills} kills: {err}");
+            break;
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        kills += 1;
+    }
+    assert!(kills >= 2, "only {kills} kills: the experiment was too quick to test");
+    for cell in ["independent-e2-s1", "independent-e2-s2", "z-e2-s1", "z-e2-s2"] {
+        let a = std::fs::read_to_string(straight.join(cell).join("curves.csv")).unwrap();
+        let b = std::fs::read_to_string(killed.join(cell).join("curves.csv")).unwrap();
+        assert_eq!(a, b, "{cell} after {kills} kills");
+    }
+    // A report killed part way leaves what the next one completes.
+    let mut report = sef_command()
+        .args(["report", killed.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(30));
+    let _ = report.kill();
+    report.wait().unwrap();
+    let o = sef_command()
+        .args(["report", killed.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        std::fs::read_to_string(straight.join("summary.csv")).unwrap(),
+        std::fs::read_to_string(killed.join("summary.csv")).unwrap()
+    );
+}
