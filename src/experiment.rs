@@ -121,19 +121,20 @@ impl ExperimentConfig {
             distinct(&cfg.seeds),
             &format!("no value twice, got {:?}", cfg.seeds),
         )?;
-        // The map must load before any folder is made.
-        Map::load(&cfg.map)?;
+        // The files a run reads (the map, a start table) must load before any folder is made.
+        let map = Map::load(&cfg.map)?;
         // Every cell's train config must be valid; check one per rollouts value now.
         for &e in &cfg.rollouts {
-            cfg.train_config(
+            let train = cfg.train_config(
                 &Cell {
                     method: cfg.methods[0],
                     rollouts: e,
                     seed: cfg.seeds[0],
                 },
                 origin,
-            )?
-            .validate()?;
+            )?;
+            train.validate()?;
+            crate::train::start_schedule(&train, &map)?;
         }
         Ok(cfg)
     }

@@ -67,6 +67,22 @@ pub struct Run {
     pub layout: Layout,
 }
 
+/// The start schedule `config` asks for on `map` (spec §1.4): seeded, or the map's table.
+pub fn start_schedule(config: &TrainConfig, map: &Map) -> Result<StartSchedule> {
+    Ok(match config.starts {
+        Starts::Seeded => StartSchedule::seeded(map, config.seed),
+        Starts::Table => {
+            let path = map.start_table.as_ref().ok_or_else(|| {
+                Error::invalid(
+                    "config field `starts`",
+                    format!("map {} names no start_table; use \"seeded\"", map.name),
+                )
+            })?;
+            StartSchedule::load_table(map, path)?
+        }
+    })
+}
+
 /// Makes `out` ready for a fresh run. A folder that holds a run (its config or a checkpoint)
 /// is refused, with the command that continues it, unless `force`, which moves that run
 /// aside to `out.old-K` (nothing is deleted) and returns where it went.
@@ -162,18 +178,7 @@ impl Run {
             })?),
             _ => None,
         };
-        let starts = match config.starts {
-            Starts::Seeded => StartSchedule::seeded(&map, config.seed),
-            Starts::Table => {
-                let path = map.start_table.as_ref().ok_or_else(|| {
-                    Error::invalid(
-                        "config field `starts`",
-                        format!("map {} names no start_table; use \"seeded\"", map.name),
-                    )
-                })?;
-                StartSchedule::load_table(&map, path)?
-            }
-        };
+        let starts = start_schedule(&config, &map)?;
         if config.rollouts > starts.max_episodes() {
             return Err(Error::invalid(
                 "config field `rollouts`",

@@ -233,6 +233,11 @@ fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
         ),
         (vec!["map", "check", "{dir}/badtable.toml"], 1, "badstarts.txt"),
         (
+            vec!["experiment", "{dir}/exp-notable.toml", "--out", "{dir}/notable-out"],
+            1,
+            "badstarts.txt",
+        ),
+        (
             vec!["train", "--config", "{dir}/steps.toml"],
             1,
             "config field `max_steps`: expected 1..=100000 actions per episode, got 0",
@@ -414,6 +419,10 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     w("exp-key.toml", exp("").replace("iterations = 2", "iteration = 2"));
     w("exp-dup.toml", exp("").replace("seeds = [1]", "seeds = [1, 1]"));
     w("exp-nomap.toml", exp("").replace("map1.toml", "nope.toml"));
+    w(
+        "exp-notable.toml",
+        exp("[train]\nstarts = \"table\"\n").replace(&format!("{map1:?}"), &format!("{:?}", d.join("badtable.toml"))),
+    );
     std::fs::create_dir_all(d.join("empty")).unwrap();
     // Checkpoints: a real one, then damaged copies.
     let good = d.join("good");
