@@ -172,18 +172,32 @@ pub struct ZMaps {
 
 impl ZMaps {
     pub fn load(path: &Path, map: &Map) -> Result<ZMaps> {
-        let text = read_text(path)?;
+        Self::parse(&read_text(path)?, &path.display().to_string(), map)
+    }
+
+    /// Parses `zmaps.csv` text of a run on `map`: every row a pair i < j of its tasks, a free
+    /// cell and a probability in [0, 1]. Errors name `origin` and the line.
+    pub fn parse(text: &str, origin: &str, map: &Map) -> Result<ZMaps> {
         let mut z: BTreeMap<(usize, usize), BTreeMap<usize, Vec<f32>>> = BTreeMap::new();
         for (n, line) in text.lines().skip(1).enumerate() {
-            let bad = || Error::invalid(format!("{}: line {}", path.display(), n + 2), "malformed row");
+            let bad = |why: &str| Error::invalid(format!("{origin}: line {}", n + 2), format!("malformed row ({why})"));
             let f: Vec<&str> = line.split(',').collect();
             if f.len() != 6 {
-                return Err(bad());
+                return Err(bad("six columns"));
             }
-            let u = |i: usize| f[i].parse::<usize>().map_err(|_| bad());
+            let u = |i: usize| f[i].parse::<usize>().map_err(|_| bad("whole numbers"));
             let (it, i, j, x, y) = (u(0)?, u(1)?, u(2)?, u(3)?, u(4)?);
-            let v: f32 = f[5].parse().map_err(|_| bad())?;
-            let cell = map.cell_at(crate::env::Pos::new(x, y)).ok_or_else(bad)?;
+            if !(i < j && j < map.n_tasks()) {
+                return Err(bad("a pair i < j of the map's tasks"));
+            }
+            let v: f32 = f[5]
+                .parse()
+                .ok()
+                .filter(|v| (0.0..=1.0).contains(v))
+                .ok_or_else(|| bad("a probability in [0, 1]"))?;
+            let cell = map
+                .cell_at(crate::env::Pos::new(x, y))
+                .ok_or_else(|| bad("a free cell of the map"))?;
             let row = z
                 .entry((i, j))
                 .or_default()

@@ -50,6 +50,17 @@ fn valid_curves() -> String {
     s + "\n"
 }
 
+/// A valid `zmaps.csv` of map 1 (two tasks, one pair) at two iterations, a few cells.
+fn valid_zmaps() -> String {
+    let mut s = String::from(sef::train::ZMAP_HEADER);
+    for it in [1, 100] {
+        for (x, y) in [(3, 1), (9, 15), (1, 18)] {
+            s.push_str(&format!("\n{it},0,1,{x},{y},0.4{x}"));
+        }
+    }
+    s + "\n"
+}
+
 fn cases() -> u32 {
     std::env::var("PROPTEST_CASES")
         .ok()
@@ -81,12 +92,22 @@ proptest! {
     }
 
     #[test]
+    fn zmaps_reader_never_panics(text in mutated(valid_zmaps())) {
+        let _ = sef::report::figures::ZMaps::parse(&text, "fuzz.csv", &super::common::shipped("map1"));
+    }
+
+    #[test]
     fn config_loaders_never_panic(text in mutated("map = \"m.toml\"\nmethod = \"z\"\nrollouts = 8\nz_c = 0.3\nhidden = [256, 256]\n".to_string())) {
         if let Ok(c) = TrainConfig::parse(&text, "fuzz.toml") {
             let _ = c.validate();
         }
         let _ = ExperimentConfig::parse(&text, "fuzz.toml", std::path::Path::new("."));
     }
+}
+
+#[test]
+fn the_fuzzed_zmaps_start_valid() {
+    assert!(sef::report::figures::ZMaps::parse(&valid_zmaps(), "valid.csv", &super::common::shipped("map1")).is_ok());
 }
 
 #[test]
