@@ -408,15 +408,21 @@ impl Agent {
             (&self.values, &targets.value, &self.task_rows, squared_error, value),
             (&self.z, &targets.z, &self.cell_rows, weighted_nll, z),
         ];
-        let mut out = Vec::with_capacity(n_nets);
+        let mut jobs = Vec::with_capacity(n_nets);
         for (nets, targets, rows, loss, kept) in groups {
             // A network without kept outputs (per-sample targets) runs its own forward pass.
             let mut kept = kept.into_iter().map(Some).chain(std::iter::repeat_with(|| None));
             for (trained, t) in nets.iter().zip(targets) {
-                out.push(trained.loss(t, rows, kept.next().flatten(), loss)?);
+                jobs.push((trained, t, rows, kept.next().flatten(), loss));
             }
         }
-        Ok(out)
+        // Side by side on the run's threads, like the networks' evaluations; the first
+        // failure in network order is the one reported.
+        jobs.into_par_iter()
+            .map(|(trained, t, rows, kept, loss)| trained.loss(t, rows, kept, loss))
+            .collect::<Vec<_>>()
+            .into_iter()
+            .collect()
     }
 
     /// Every network's loss at the snapshot's parameters and its gradient by `backward()`,

@@ -128,6 +128,10 @@ enum Command {
         /// Backend to time.
         #[arg(long, value_enum, default_value_t = Backend::Flex)]
         backend: Backend,
+        /// Time the scale cases instead: generated houses of 20x20 cells with 4 tasks,
+        /// 40x40 with 8 and 60x60 with 10, Z-sharing, E = 24 (no reference).
+        #[arg(long)]
+        scale: bool,
     },
     /// List the backends compiled into this binary and whether each finds a device.
     Backends,
@@ -148,6 +152,14 @@ enum MapCommand {
         /// `max_steps`).
         #[arg(long, default_value_t = sef::env::Rules::default().max_steps)]
         max_steps: usize,
+    },
+    /// Print a generated map (TOML): a SIDE x SIDE house of 10-cell rooms with doors and
+    /// TASKS goals at room centres, spread over the house (`sef bench --scale` uses these).
+    House {
+        /// Cells along each side of the interior (2-200).
+        side: usize,
+        /// Tasks, one goal each (1-10, at most one per room).
+        tasks: usize,
     },
     /// Render the map, its oracle regions and distance fields as PNG and SVG.
     Show {
@@ -382,24 +394,26 @@ fn run(cli: Cli) -> sef::Result<()> {
             only,
             no_reference,
             backend,
+            scale,
         } => {
-            let cases: Vec<_> = cli::bench::default_cases()
+            let cases = if scale {
+                cli::bench::scale_cases()?
+            } else {
+                cli::bench::default_cases(std::path::Path::new("configs/maps"))?
+            };
+            let cases: Vec<_> = cases
                 .into_iter()
-                .filter(|c| {
-                    only.as_ref()
-                        .is_none_or(|o| format!("{} {} E={}", c.map, c.method, c.rollouts).contains(o.as_str()))
-                })
+                .filter(|c| only.as_ref().is_none_or(|o| c.name.contains(o.as_str())))
                 .collect();
             println!(
-                "sef bench on {backend}: {} cases, {warmup} warm-up + {iterations} measured iterations each (medians)",
+                "sef bench on {backend}, {} threads: {} cases, {warmup} warm-up + {iterations} measured iterations each (medians)",
+                rayon::current_num_threads(),
                 cases.len()
             );
-            let maps = std::path::Path::new("configs/maps");
+            let reference = !no_reference && !scale;
             print!(
                 "{}",
-                cli::bench::run(&cases, maps, backend, warmup, iterations, !no_reference, |c| eprintln!(
-                    "  {c}"
-                ))?
+                cli::bench::run(&cases, backend, warmup, iterations, reference, |c| eprintln!("  {c}"))?
             );
             Ok(())
         }
@@ -416,6 +430,12 @@ fn run(cli: Cli) -> sef::Result<()> {
             let mut run = sef::train::checkpoint::load(&checkpoint)?;
             cli::show_policy::show_policy(&mut run, &out)?;
             println!("wrote {}", out.join("policy.png").display());
+            Ok(())
+        }
+        Command::Map {
+            command: MapCommand::House { side, tasks },
+        } => {
+            print!("{}", sef::env::house(side, tasks)?);
             Ok(())
         }
         Command::Map {

@@ -2,43 +2,81 @@
 //! reference computation of the same updates, in the same process.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use sef::backend::Backend;
 use sef::config::TrainConfig;
+use sef::env::{Map, house};
 use sef::error::Result;
 use sef::iteration::{Method, Timing};
 use sef::losses::Layout;
 use sef::train::Run;
 
-/// One benchmark case.
+/// One benchmark case: a map (a paper map, or a generated one for `--scale`), a method and
+/// the rollouts per task.
 #[derive(Clone, Debug)]
 pub struct Case {
-    pub map: String,
+    pub name: String,
+    pub map: Map,
     pub method: Method,
     pub rollouts: usize,
 }
 
+impl Case {
+    /// The train config of this case (defaults otherwise); `config.map` only names the map.
+    fn config(&self, backend: Backend, iterations: usize) -> TrainConfig {
+        TrainConfig {
+            map: PathBuf::from(&self.map.name),
+            method: self.method,
+            rollouts: self.rollouts,
+            iterations,
+            backend,
+            ..TrainConfig::default()
+        }
+    }
+}
+
 /// The fixed set: every paper map × method × rollouts 8 and 24 (no oracle on map 4, which
 /// has no regions: its oracle would be the computed one, not the paper's).
-pub fn default_cases() -> Vec<Case> {
+pub fn default_cases(maps: &Path) -> Result<Vec<Case>> {
     let mut out = Vec::new();
-    for map in ["map1", "map2", "map4_nowall"] {
+    for name in ["map1", "map2", "map4_nowall"] {
+        let map = Map::load(&maps.join(format!("{name}.toml")))?;
         for method in Method::ALL {
-            if map == "map4_nowall" && method == Method::Oracle {
+            if name == "map4_nowall" && method == Method::Oracle {
                 continue;
             }
             for rollouts in [8, 24] {
                 out.push(Case {
-                    map: map.to_string(),
+                    name: format!("{name} {method} E={rollouts}"),
+                    map: map.clone(),
                     method,
                     rollouts,
                 });
             }
         }
     }
-    out
+    Ok(out)
+}
+
+/// Grid sides and task counts of `sef bench --scale`: more cells and more pairs (6, 28 and
+/// 45 Z networks), `z`, E = 24.
+pub const SCALE: [(usize, usize); 3] = [(20, 4), (40, 8), (60, 10)];
+
+/// The scale cases: generated maps ([`house`]) of [`SCALE`], Z-sharing, E = 24.
+pub fn scale_cases() -> Result<Vec<Case>> {
+    SCALE
+        .iter()
+        .map(|&(side, tasks)| {
+            Ok(Case {
+                name: format!("{side}x{side}/{tasks} z E=24"),
+                map: Map::parse(&house(side, tasks)?, &format!("the generated {side}x{side} map"))?,
+                method: Method::Z,
+                rollouts: 24,
+            })
+        })
+        .collect()
 }
 
 /// Medians of one computation's iterations.
@@ -123,21 +161,14 @@ const WARM_AFTER_REFERENCE: usize = 2;
 /// after a reference iteration ran about 1 ms slow, the second 0.3 ms).
 pub fn measure(
     case: &Case,
-    maps: &Path,
     backend: Backend,
     warmup: usize,
     iterations: usize,
     reference: bool,
-) -> Result<(Measured, Option<Measured>)> {
-    let mut run = Run::new(TrainConfig {
-        map: maps.join(format!("{}.toml", case.map)),
-        method: case.method,
-        rollouts: case.rollouts,
-        // Unbounded in practice (the config must fit in TOML).
-        iterations: i64::MAX as usize,
-        backend,
-        ..TrainConfig::default()
-    })?;
+) -> Result<(Measured, Option<Measured>, f64)> {
+    // Unbounded in practice (the config must fit in TOML).
+    let mut run = Run::on_map(case.config(backend, i64::MAX as usize), case.map.clone())?;
+    let floor = flop_floor(&run);
     for _ in 0..warmup {
         step(&mut run, Layout::PerRow, None)?;
     }
@@ -151,7 +182,7 @@ pub fn measure(
     while reference && per_sample.parts.len() < 3 {
         step_reference(&mut run, &mut per_sample)?;
     }
-    Ok((training.measured(), reference.then(|| per_sample.measured())))
+    Ok((training.measured(), reference.then(|| per_sample.measured()), floor))
 }
 
 /// Floating-point operations of one full-batch step of every network on every row: a
@@ -174,13 +205,30 @@ pub fn flop_floor(run: &Run) -> f64 {
 }
 
 /// Single-core f32 GEMM peak of this project's machine kind (2 vCPU AVX-512 Xeon, measured
-/// with flex's gemm: docs/performance.md), the yardstick of the floor's time.
+/// with flex's gemm: docs/performance.md), the yardstick of the floor's time (times the
+/// threads).
 pub const GEMM_PEAK_GFLOPS: f64 = 150.0;
 
-/// Runs the cases and returns the table (Markdown).
+/// Resets this process's peak resident memory to its current one (Linux: `clear_refs`), so
+/// the next [`peak_rss_mb`] is the peak since. Elsewhere the peak stays the process's.
+fn reset_peak_rss() {
+    // Best effort: without it the column shows the process's peak so far.
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+/// This process's peak resident memory in MB (Linux's VmHWM; None elsewhere).
+fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// Runs the cases and returns the table (Markdown). The peak memory is the process's
+/// resident peak while the case ran, which includes what the allocator kept of earlier
+/// cases: run cases in growing size (as [`scale_cases`] are) for per-case figures.
 pub fn run(
     cases: &[Case],
-    maps: &Path,
     backend: Backend,
     warmup: usize,
     iterations: usize,
@@ -188,18 +236,16 @@ pub fn run(
     mut progress: impl FnMut(&str),
 ) -> Result<String> {
     let mut s = String::from(
-        "| case | ms/it | snapshot | rollouts | loss | update | env steps/s | reference ms/it | reference / ms/it | floor GFLOP/it | floor ms at peak | floor / ms/it |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | ms/it | snapshot | rollouts | loss | update | env steps/s | peak MB | reference ms/it | reference / ms/it | floor GFLOP/it | floor ms at peak | floor / ms/it |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
+    // The floor's time is the product's peak on every thread the run's networks share.
+    let threads = rayon::current_num_threads();
     for case in cases {
-        let name = format!("{} {} E={}", case.map, case.method, case.rollouts);
-        progress(&name);
-        let (training, reference) = measure(case, maps, backend, warmup, iterations, reference)?;
-        let floor = flop_floor(&Run::new(TrainConfig {
-            map: maps.join(format!("{}.toml", case.map)),
-            method: case.method,
-            rollouts: case.rollouts,
-            ..TrainConfig::default()
-        })?);
+        let name = &case.name;
+        progress(name);
+        reset_peak_rss();
+        let (training, reference, floor) = measure(case, backend, warmup, iterations, reference)?;
+        let peak = peak_rss_mb().map_or("-".into(), |mb| format!("{mb:.0}"));
         let (reference_ms, ratio) = match reference {
             Some(r) => (
                 format!("{:.1}", r.total_ms),
@@ -208,10 +254,10 @@ pub fn run(
             None => ("-".into(), "-".into()),
         };
         let t = training.timing;
-        let floor_ms = floor / (GEMM_PEAK_GFLOPS * 1e9) * 1e3;
+        let floor_ms = floor / (GEMM_PEAK_GFLOPS * 1e9 * threads as f64) * 1e3;
         writeln!(
             s,
-            "| {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} | {reference_ms} | {ratio} | {:.2} | {floor_ms:.1} | {:.0}% |",
+            "| {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} | {peak} | {reference_ms} | {ratio} | {:.2} | {floor_ms:.1} | {:.0}% |",
             training.total_ms,
             t.snapshot,
             t.rollouts,

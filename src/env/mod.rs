@@ -1,12 +1,14 @@
 //! The world, with no tensors: maps, dynamics, ground truth, oracle, start schedules.
 
 pub mod grid;
+pub mod house;
 pub mod map;
 pub mod oracle;
 pub mod paths;
 pub mod starts;
 
 pub use grid::{ACTIONS, N_ACTIONS, Rules};
+pub use house::house;
 pub use map::{Map, Pos, Regions};
 pub use oracle::{Oracle, OracleSource};
 pub use paths::{DistanceField, distance_fields, redundant_steps, redundant_steps_code};

@@ -154,6 +154,13 @@ impl Run {
     pub fn new(config: TrainConfig) -> Result<Run> {
         config.validate()?;
         let map = Map::load(&config.map)?;
+        Run::on_map(config, map)
+    }
+
+    /// The same on a map already in memory (`sef bench --scale` generates its maps);
+    /// `config.map` only names it.
+    pub fn on_map(config: TrainConfig, map: Map) -> Result<Run> {
+        config.validate()?;
         check_memory(&config, &map)?;
         let agent = Agent::new(
             &map,

@@ -104,15 +104,49 @@ fn bench_times_training_and_the_reference_of_a_case() {
         .find(|l| l.starts_with("| map1 z E=8 |"))
         .unwrap_or_else(|| panic!("no row for the case: {t}"));
     let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-    let (training, reference): (f64, f64) = (cells[2].parse().unwrap(), cells[8].parse().unwrap());
+    let (training, reference): (f64, f64) = (cells[2].parse().unwrap(), cells[9].parse().unwrap());
     assert!(training > 0.0 && reference > 0.0, "{row}");
     // The ratio of the unrounded medians; the cells are rounded to 0.1 ms.
-    let ratio: f64 = cells[9].trim_end_matches('x').parse().unwrap();
+    let ratio: f64 = cells[10].trim_end_matches('x').parse().unwrap();
     assert!(
         (ratio - reference / training).abs() <= 0.05 * reference / training + 0.05,
         "{row}"
     );
     assert_eq!(t.lines().filter(|l| l.starts_with("| map")).count(), 1, "{t}");
+}
+
+#[test]
+fn bench_scale_times_a_generated_house_with_its_floor_and_peak_memory() {
+    let o = sef(&[
+        "bench",
+        "--scale",
+        "--only",
+        "20x20",
+        "--iterations",
+        "2",
+        "--warmup",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    let row = t
+        .lines()
+        .find(|l| l.starts_with("| 20x20/4 z E=24 |"))
+        .unwrap_or_else(|| panic!("no row for the case: {t}"));
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    let num = |i: usize| -> f64 {
+        cells[i]
+            .trim_end_matches('%')
+            .parse()
+            .unwrap_or_else(|_| panic!("{row}"))
+    };
+    // ms/it, env steps/s, peak MB, floor GFLOP: positive; no reference at scale.
+    for i in [2, 7, 8, 11] {
+        assert!(num(i) > 0.0, "column {i}: {row}");
+    }
+    assert_eq!((cells[9], cells[10]), ("-", "-"), "{row}");
+    // 20x20 house, 4 tasks: 4 policies and 4 values on its cells and 6 Z networks.
+    assert!((1.5..3.0).contains(&num(11)), "{row}");
 }
 
 #[test]
@@ -150,6 +184,7 @@ fn train_help_names_every_flag_with_the_config_defaults() {
         &["show-policy"],
         &["bench"],
         &["map", "check"],
+        &["map", "house"],
         &["map", "show"],
     ] {
         let mut args = command.to_vec();

@@ -368,3 +368,42 @@ fn the_documented_map_example_is_a_valid_map() {
     let r = map.regions.as_ref().unwrap();
     assert!(r.shares(cell(&map, 3, 2), 0, 1) && !r.shares(map.goals[0], 0, 1));
 }
+
+#[test]
+fn generated_houses_are_connected_with_their_goals_in_distinct_rooms() {
+    for (side, tasks) in [(2, 1), (9, 1), (20, 4), (22, 4), (37, 7), (60, 10)] {
+        let text = sef::env::house(side, tasks).unwrap();
+        let map = sef::env::Map::parse(&text, "house").unwrap_or_else(|e| panic!("{side}/{tasks}: {e}"));
+        assert_eq!(map.interior(), (side, side));
+        assert_eq!(map.n_tasks(), tasks);
+        // Every free cell reaches every goal: the doors join all rooms.
+        for field in sef::env::distance_fields(&map) {
+            assert!(
+                (0..map.cells.len()).all(|c| field.get(c).is_some()),
+                "{side}/{tasks}:\n{text}"
+            );
+        }
+        // One goal per room (rooms of ROOM cells, walls between them).
+        let room = |c: usize| {
+            let p = map.cells[c];
+            ((p.x - 1) / sef::env::house::ROOM, (p.y - 1) / sef::env::house::ROOM)
+        };
+        let mut rooms: Vec<_> = map.goals.iter().map(|&g| room(g)).collect();
+        rooms.sort_unstable();
+        rooms.dedup();
+        assert_eq!(rooms.len(), tasks, "{side}/{tasks}:\n{text}");
+    }
+    // Walls every ROOM cells: a 20 x 20 house has 4 rooms, so 3 walls' worth of cells fewer.
+    let map = sef::env::Map::parse(&sef::env::house(20, 4).unwrap(), "house").unwrap();
+    assert_eq!(map.cells.len(), 20 * 20 - (2 * 20 - 1) + 2 * 2 * 2);
+    for (side, tasks, expected) in [
+        (1, 1, "2..=200 cells"),
+        (201, 1, "2..=200"),
+        (20, 5, "1..=4 tasks"),
+        (60, 11, "1..=10 tasks"),
+        (60, 0, "1..=10"),
+    ] {
+        let e = sef::env::house(side, tasks).unwrap_err().to_string();
+        assert!(e.contains(expected), "{side}/{tasks}: {e}");
+    }
+}
