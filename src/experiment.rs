@@ -1,8 +1,9 @@
-//! Experiments: a grid of methods × rollouts × seeds on one map, each cell a training run in
-//! its own folder, run `jobs` at a time, complete cells skipped, partial ones resumed from
-//! their checkpoint, shardable over a cluster.
+//! Experiments: a grid of methods × rollouts × variants × seeds on one map, each cell a
+//! training run in its own folder, run `jobs` at a time, complete cells skipped, partial ones
+//! resumed from their checkpoint, shardable over a cluster. Variants are named sets of
+//! train-config overrides (ablations: `[variants.zc01] z_c = 0.1`).
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -15,6 +16,7 @@ use crate::error::{Error, Result, read_text};
 use crate::files::{lock_folder, normalize, write_atomic};
 use crate::iteration::Method;
 use crate::report::{ReportOptions, find_runs, write_report};
+use crate::runs::{run_name, valid_variant_name};
 use crate::train::Run;
 use crate::train::checkpoint;
 
@@ -60,6 +62,10 @@ pub struct ExperimentConfig {
     /// Overrides of any training hyper-parameter (the keys of a train config).
     #[serde(default)]
     pub train: toml::Table,
+    /// Named sets of further overrides, each a grid axis value: every method × rollouts ×
+    /// seed runs once per variant (after `[train]`). None: one run per cell, as before.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub variants: BTreeMap<String, toml::Table>,
     #[serde(default)]
     pub report: ReportConfig,
 }
@@ -74,14 +80,20 @@ fn distinct<T: PartialEq>(xs: &[T]) -> bool {
 pub struct Cell {
     pub method: Method,
     pub rollouts: usize,
+    /// The variant's name, if the experiment has variants.
+    pub variant: Option<String>,
     pub seed: u64,
 }
 
 impl Cell {
+    /// The run's folder name: `<method>-e<E>-s<seed>`, or `<method>-<variant>-e<E>-s<seed>`.
     pub fn name(&self) -> String {
-        format!("{}-e{}-s{}", self.method, self.rollouts, self.seed)
+        run_name(self.method, self.variant.as_deref(), self.rollouts, self.seed)
     }
 }
+
+/// Keys the grid sets, so neither `[train]` nor a variant may.
+const GRID_KEYS: [&str; 5] = ["map", "method", "rollouts", "seed", "iterations"];
 
 impl ExperimentConfig {
     pub fn load(path: &Path) -> Result<Self> {
@@ -121,58 +133,138 @@ impl ExperimentConfig {
             distinct(&cfg.seeds),
             &format!("no value twice, got {:?}", cfg.seeds),
         )?;
+        for name in cfg.variants.keys() {
+            field(
+                &format!("variants.{name}"),
+                valid_variant_name(name),
+                "a variant name of 1-40 ASCII letters, digits, `_` or `-` (it names run folders)",
+            )?;
+        }
         // The files a run reads (the map, a start table) must load before any folder is made.
         let map = Map::load(&cfg.map)?;
-        // Every cell's train config must be valid; check one per rollouts value now.
+        // Every cell's train config must be valid; check one per rollouts value and variant
+        // now (the method and seed change nothing a config check reads).
         for &e in &cfg.rollouts {
-            let train = cfg.train_config(
-                &Cell {
-                    method: cfg.methods[0],
-                    rollouts: e,
-                    seed: cfg.seeds[0],
-                },
-                origin,
-            )?;
-            train.validate()?;
-            crate::train::start_schedule(&train, &map)?;
+            for variant in cfg.variant_names() {
+                let train = cfg.train_config(
+                    &Cell {
+                        method: cfg.methods[0],
+                        rollouts: e,
+                        variant,
+                        seed: cfg.seeds[0],
+                    },
+                    origin,
+                )?;
+                train.validate()?;
+                crate::train::start_schedule(&train, &map)?;
+            }
         }
         Ok(cfg)
     }
 
-    /// The grid, in a fixed order: rollouts, then method, then seed.
+    /// The variants' names in file order (sorted), or one `None` without variants.
+    fn variant_names(&self) -> Vec<Option<String>> {
+        if self.variants.is_empty() {
+            vec![None]
+        } else {
+            self.variants.keys().cloned().map(Some).collect()
+        }
+    }
+
+    /// The grid, in a fixed order: rollouts, then variant, then method, then seed.
     pub fn cells(&self) -> Vec<Cell> {
         let mut out = Vec::new();
         for &rollouts in &self.rollouts {
-            for &method in &self.methods {
-                for &seed in &self.seeds {
-                    out.push(Cell { method, rollouts, seed });
+            for variant in self.variant_names() {
+                for &method in &self.methods {
+                    for &seed in &self.seeds {
+                        out.push(Cell {
+                            method,
+                            rollouts,
+                            variant: variant.clone(),
+                            seed,
+                        });
+                    }
                 }
             }
         }
         out
     }
 
-    /// The training config of one cell: defaults, then `[train]`, then the cell's values.
+    /// The training config of one cell: defaults, then `[train]`, then the cell's variant,
+    /// then the cell's values.
     pub fn train_config(&self, cell: &Cell, origin: &str) -> Result<TrainConfig> {
         let mut table = toml::Table::try_from(TrainConfig::default()).expect("configs serialize");
-        for (k, v) in &self.train {
-            if ["map", "method", "rollouts", "seed", "iterations"].contains(&k.as_str()) {
-                return Err(Error::invalid(
-                    format!("{origin}: [train].{k}"),
-                    "set by the experiment's grid; remove it from [train]",
-                ));
+        let variant = match &cell.variant {
+            Some(v) => {
+                let overrides = self.variants.get(v).ok_or_else(|| {
+                    Error::invalid(format!("{origin}: variant `{v}`"), "a variant of the experiment file")
+                })?;
+                Some((format!("[variants.{v}]"), overrides))
             }
-            table.insert(k.clone(), v.clone());
+            None => None,
+        };
+        let mut cfg = TrainConfig::default();
+        for (section, overrides) in std::iter::once(("[train]".to_string(), &self.train)).chain(variant) {
+            for (k, v) in overrides {
+                if GRID_KEYS.contains(&k.as_str()) {
+                    return Err(Error::invalid(
+                        format!("{origin}: {section}.{k}"),
+                        format!("set by the experiment's grid; remove it from {section}"),
+                    ));
+                }
+                table.insert(k.clone(), v.clone());
+            }
+            // Read after each section, so an error names the section it comes from.
+            cfg = table.clone().try_into().map_err(|e: toml::de::Error| {
+                Error::toml(&format!("{origin}: {section}"), "bad training override", "", &e)
+            })?;
         }
-        let mut cfg: TrainConfig = table.try_into().map_err(|e: toml::de::Error| {
-            Error::toml(&format!("{origin}: [train]"), "bad training override", "", &e)
-        })?;
         cfg.map = self.map.clone();
         cfg.method = cell.method;
         cfg.rollouts = cell.rollouts;
         cfg.seed = cell.seed;
         cfg.iterations = self.iterations;
         Ok(cfg)
+    }
+}
+
+/// Parses a seed list: ranges and single seeds separated by commas (`1-10`, `1,2,5`,
+/// `1-3,7`), each seed once.
+pub fn parse_seeds(text: &str) -> std::result::Result<Vec<u64>, String> {
+    let bad = |why: &str| format!("expected seeds like 1-10 or 1,2,5 ({why}), got {text:?}");
+    let mut seeds = Vec::new();
+    for part in text.split(',') {
+        let number = |s: &str| s.trim().parse::<u64>().map_err(|_| bad("whole numbers"));
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (number(a)?, number(b)?);
+                if a > b || b - a >= 10_000 {
+                    return Err(bad("a range from low to high, at most 10000 seeds"));
+                }
+                seeds.extend(a..=b);
+            }
+            None => seeds.push(number(part)?),
+        }
+    }
+    if !distinct(&seeds) {
+        return Err(bad("each seed once"));
+    }
+    // Seeds are written to TOML files, whose integers are i64.
+    if seeds.iter().any(|&s| s > i64::MAX as u64) {
+        return Err(bad("at most 9223372036854775807"));
+    }
+    Ok(seeds)
+}
+
+/// A seed list from the command line (`--seeds 1-10`), parsed by [`parse_seeds`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Seeds(pub Vec<u64>);
+
+impl std::str::FromStr for Seeds {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        parse_seeds(s).map(Seeds)
     }
 }
 

@@ -24,6 +24,7 @@ pub mod optim;
 pub mod plot;
 pub mod report;
 pub mod rollout;
+pub mod runs;
 pub mod sharing;
 pub mod train;
 

@@ -57,6 +57,10 @@ enum Command {
         /// Run only shard I of N (0-based), e.g. --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT.
         #[arg(long)]
         shard: Option<Shard>,
+        /// Seeds instead of the config's, e.g. 1-10 or 1,2,5 (the folder's experiment.toml
+        /// records them, so a rerun needs the same flag).
+        #[arg(long)]
+        seeds: Option<sef::experiment::Seeds>,
         /// No progress bars.
         #[arg(long)]
         quiet: bool,
@@ -298,12 +302,16 @@ fn run(cli: Cli) -> sef::Result<()> {
             out,
             jobs,
             shard,
+            seeds,
             quiet,
         } => {
-            let cfg = match &config {
+            let mut cfg = match &config {
                 Some(path) => ExperimentConfig::load(path)?,
                 None => ExperimentConfig::builtin(),
             };
+            if let Some(sef::experiment::Seeds(seeds)) = seeds {
+                cfg.seeds = seeds;
+            }
             let out = out.unwrap_or_else(|| PathBuf::from("artifacts/experiments").join(&cfg.name));
             let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
             let shard = shard.unwrap_or(Shard::ALL);

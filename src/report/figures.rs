@@ -18,9 +18,43 @@ fn method_color(m: Method) -> RGBColor {
     PALETTE[Method::ALL.iter().position(|x| *x == m).unwrap_or(0)]
 }
 
-/// One method's curve in one panel: x (M env steps), mean, band low and high.
-struct Line {
+/// One curve of the figure: a method, or a method in a variant.
+#[derive(Clone, PartialEq, Eq, PartialOrd, Ord)]
+struct Series {
     method: Method,
+    variant: Option<String>,
+}
+
+/// Every curve `groups` draws, each with its legend label and colour: by method where the
+/// groups hold one variant (the paper's colours), one colour per method × variant otherwise.
+fn series_styles(groups: &Groups) -> BTreeMap<Series, (String, RGBColor)> {
+    let series: std::collections::BTreeSet<Series> = groups
+        .keys()
+        .map(|(_, method, variant)| Series {
+            method: *method,
+            variant: variant.clone(),
+        })
+        .collect();
+    let one_variant = series
+        .iter()
+        .all(|s| s.variant == series.first().and_then(|f| f.variant.clone()));
+    series
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let style = match (&s.variant, one_variant) {
+                (Some(v), false) => (format!("{} · {v}", s.method), PALETTE[i % PALETTE.len()]),
+                _ => (s.method.name().to_string(), method_color(s.method)),
+            };
+            (s, style)
+        })
+        .collect()
+}
+
+/// One curve in one panel: x (M env steps), mean, band low and high.
+struct Line {
+    label: String,
+    color: RGBColor,
     x: Vec<f64>,
     y: Vec<f64>,
     lo: Vec<f64>,
@@ -28,17 +62,24 @@ struct Line {
 }
 
 fn lines_for(groups: &Groups, rollouts: usize, col: usize) -> Vec<Line> {
+    let styles = series_styles(groups);
     let mut out = Vec::new();
-    for (&(e, method), runs) in groups {
-        if e != rollouts || col > runs[0].n_tasks() {
+    for ((e, method, variant), runs) in groups {
+        if *e != rollouts || col > runs[0].n_tasks() {
             continue;
         }
+        let (label, color) = styles[&Series {
+            method: *method,
+            variant: variant.clone(),
+        }]
+            .clone();
         let smoothed: Vec<Vec<f64>> = runs.iter().map(|r| moving_average(&r.series(col))).collect();
         let n = smoothed[0].len();
         // Every 5th iteration keeps the bootstrap cheap; curves are smooth at that spacing.
         let idx: Vec<usize> = (0..n).step_by(5).chain(std::iter::once(n - 1)).collect();
         let mut line = Line {
-            method,
+            label,
+            color,
             x: Vec::new(),
             y: Vec::new(),
             lo: Vec::new(),
@@ -58,6 +99,11 @@ fn lines_for(groups: &Groups, rollouts: usize, col: usize) -> Vec<Line> {
     out
 }
 
+/// How many curves each panel of `groups`' figure draws.
+pub fn curves_per_panel(groups: &Groups) -> usize {
+    series_styles(groups).len()
+}
+
 fn draw_curves<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     groups: &Groups,
@@ -69,12 +115,6 @@ fn draw_curves<DB: DrawingBackend>(
     let mut rollouts: Vec<usize> = groups.keys().map(|k| k.0).collect();
     rollouts.dedup();
     let n_tasks = groups.values().map(|g| g[0].n_tasks()).max().unwrap_or(1);
-    let methods: Vec<Method> = {
-        let mut m: Vec<Method> = groups.keys().map(|k| k.1).collect();
-        m.sort();
-        m.dedup();
-        m
-    };
     let y_max = groups
         .values()
         .flat_map(|g| g.iter().flat_map(|r| r.average()))
@@ -108,7 +148,7 @@ fn draw_curves<DB: DrawingBackend>(
                 .draw()
                 .map_err(err)?;
             for l in &lines {
-                let c = method_color(l.method);
+                let c = l.color;
                 let band: Vec<(f64, f64)> =
                     l.x.iter()
                         .zip(&l.hi)
@@ -126,11 +166,11 @@ fn draw_curves<DB: DrawingBackend>(
                     .map_err(err)?;
                 if r == 0 && col == 0 {
                     series
-                        .label(l.method.name())
+                        .label(l.label.as_str())
                         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
                 }
             }
-            if r == 0 && col == 0 && !methods.is_empty() {
+            if r == 0 && col == 0 && !groups.is_empty() {
                 chart
                     .configure_series_labels()
                     .position(SeriesLabelPosition::LowerLeft)

@@ -15,6 +15,8 @@ use crate::env::{Map, Oracle, OracleSource, distance_fields};
 use crate::error::{Error, Result, read_text};
 use crate::files::{create_dir, write_atomic};
 use crate::iteration::Method;
+use crate::plot::PALETTE;
+use crate::runs::variant_of;
 use stats::{Estimate, bootstrap, iqm, mean, moving_average};
 
 /// The curves of one finished (or partial) run.
@@ -22,6 +24,9 @@ use stats::{Estimate, bootstrap, iqm, mean, moving_average};
 pub struct RunData {
     pub dir: PathBuf,
     pub config: TrainConfig,
+    /// The experiment variant the run belongs to, read from its folder name
+    /// (`<method>-<variant>-e<E>-s<seed>`); None for runs of experiments without variants.
+    pub variant: Option<String>,
     /// Cumulative env steps at each iteration (index = iteration - 1).
     pub env_steps: Vec<f64>,
     /// `redundant[task][iteration - 1]`, our definition.
@@ -137,8 +142,10 @@ pub fn load_run(dir: &Path) -> Result<RunData> {
     let config = TrainConfig::load(&dir.join("config.toml"))?;
     let path = dir.join("curves.csv");
     let Curves { env_steps, redundant } = parse_curves(&read_text(&path)?, &path.display().to_string())?;
+    let name = dir.file_name().unwrap_or_default().to_string_lossy();
     Ok(RunData {
         dir: dir.to_path_buf(),
+        variant: variant_of(&name, config.method, config.rollouts, config.seed),
         config,
         env_steps,
         redundant,
@@ -216,14 +223,14 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<RunData>> {
     Ok(runs)
 }
 
-/// Runs grouped by (rollouts, method), seeds inside, all cut to their common length.
-pub type Groups = BTreeMap<(usize, Method), Vec<RunData>>;
+/// Runs grouped by (rollouts, method, variant), seeds inside, all cut to their common length.
+pub type Groups = BTreeMap<(usize, Method, Option<String>), Vec<RunData>>;
 
 pub fn group(runs: &[RunData]) -> Groups {
     let mut groups: Groups = BTreeMap::new();
     for r in runs {
         groups
-            .entry((r.config.rollouts, r.config.method))
+            .entry((r.config.rollouts, r.config.method, r.variant.clone()))
             .or_default()
             .push(r.clone());
     }
@@ -241,6 +248,7 @@ pub fn group(runs: &[RunData]) -> Groups {
 #[derive(Clone, Debug)]
 pub struct SummaryRow {
     pub method: Method,
+    pub variant: Option<String>,
     pub rollouts: usize,
     pub seeds: usize,
     pub iterations: usize,
@@ -258,7 +266,8 @@ pub struct SummaryRow {
 /// The summary of every (method, rollouts) group; `threshold` in redundant steps.
 pub fn summarize(groups: &Groups, threshold: f64) -> Vec<SummaryRow> {
     let mut rows = Vec::new();
-    for (i, (&(rollouts, method), runs)) in groups.iter().enumerate() {
+    for (i, ((rollouts, method, variant), runs)) in groups.iter().enumerate() {
+        let (rollouts, method) = (*rollouts, *method);
         let n = runs[0].env_steps.len();
         let seed = 1000 + i as u64;
         let tail = |s: &[f64]| mean(&s[n.saturating_sub(10)..]);
@@ -276,6 +285,7 @@ pub fn summarize(groups: &Groups, threshold: f64) -> Vec<SummaryRow> {
         let per_task: Vec<f64> = runs.iter().flat_map(|r| r.redundant.iter().map(|t| tail(t))).collect();
         rows.push(SummaryRow {
             method,
+            variant: variant.clone(),
             rollouts,
             seeds: runs.len(),
             iterations: n,
@@ -291,7 +301,7 @@ pub fn summarize(groups: &Groups, threshold: f64) -> Vec<SummaryRow> {
 
 fn summary_csv(rows: &[SummaryRow]) -> String {
     let mut s = String::from(
-        "method,rollouts,seeds,iterations,auc,auc_lo,auc_hi,final,final_lo,final_hi,msteps_to_threshold,msteps_lo,msteps_hi,reached,iqm_final\n",
+        "method,variant,rollouts,seeds,iterations,auc,auc_lo,auc_hi,final,final_lo,final_hi,msteps_to_threshold,msteps_lo,msteps_hi,reached,iqm_final\n",
     );
     for r in rows {
         let t = r
@@ -299,8 +309,9 @@ fn summary_csv(rows: &[SummaryRow]) -> String {
             .map_or(",,".to_string(), |e| format!("{},{},{}", e.mean, e.lo, e.hi));
         writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{t},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{t},{},{}",
             r.method,
+            r.variant.as_deref().unwrap_or(""),
             r.rollouts,
             r.seeds,
             r.iterations,
@@ -318,17 +329,25 @@ fn summary_csv(rows: &[SummaryRow]) -> String {
     s
 }
 
+/// The summary as a Markdown table; a variant column where the runs have variants.
 fn summary_md(rows: &[SummaryRow], threshold: f64) -> String {
+    let variants = rows.iter().any(|r| r.variant.is_some());
+    let (head, rule) = if variants { (" variant |", "---|") } else { ("", "") };
     let mut s = format!(
-        "| method | E | seeds | mean redundant steps over training (AUC) | final redundant steps (last 10 it.) | M env steps to ≤ {threshold} | IQM final (tasks × seeds) |\n|---|---|---|---|---|---|---|\n"
+        "| method |{head} E | seeds | mean redundant steps over training (AUC) | final redundant steps (last 10 it.) | M env steps to ≤ {threshold} | IQM final (tasks × seeds) |\n|---|{rule}---|---|---|---|---|---|\n"
     );
     for r in rows {
         let t = r.steps_to_threshold.map_or("not reached".to_string(), |e| {
             format!("{e} ({}/{} seeds)", r.reached, r.seeds)
         });
+        let variant = if variants {
+            format!(" {} |", r.variant.as_deref().unwrap_or("-"))
+        } else {
+            String::new()
+        };
         writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {t} | {:.2} |",
+            "| {} |{variant} {} | {} | {} | {} | {t} | {:.2} |",
             r.method, r.rollouts, r.seeds, r.auc, r.final_redundant, r.iqm_final
         )
         .unwrap();
@@ -368,8 +387,6 @@ pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resul
     write_atomic(&out.join("summary.csv"), summary_csv(&rows).as_bytes())?;
     write_atomic(&out.join("summary.md"), summary_md(&rows, opts.threshold).as_bytes())?;
     files.extend(["summary.csv".to_string(), "summary.md".to_string()]);
-    figures::learning_curves(&groups, &out.join("curves"), &opts.title)?;
-    files.push("curves.png".into());
 
     let map = run_map(&runs[0])?;
     let mut md = format!(
@@ -379,52 +396,35 @@ pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resul
         map.name,
         map.hash()
     );
-    writeln!(md, "## Learning curves\n\nRows: episodes per task per iteration (E); columns: the average over tasks and each task. Mean over seeds of the paper's moving average (±5 iterations), shaded: 95% percentile-bootstrap interval over seeds. Redundant steps = actions taken + remaining distance − start distance (0 when optimal).\n\n![learning curves](curves.png)\n").unwrap();
+    let mut variants: Vec<Option<String>> = runs.iter().map(|r| r.variant.clone()).collect();
+    variants.sort();
+    variants.dedup();
+    writeln!(md, "## Learning curves\n\nRows: episodes per task per iteration (E); columns: the average over tasks and each task. Mean over seeds of the paper's moving average (±5 iterations), shaded: 95% percentile-bootstrap interval over seeds. Redundant steps = actions taken + remaining distance − start distance (0 when optimal).\n").unwrap();
+    // One figure with a curve per method × variant while the palette tells them apart, one
+    // figure per variant beyond that.
+    if figures::curves_per_panel(&groups) <= PALETTE.len() {
+        figures::learning_curves(&groups, &out.join("curves"), &opts.title)?;
+        files.push("curves.png".into());
+        writeln!(md, "![learning curves](curves.png)\n").unwrap();
+    } else {
+        for v in &variants {
+            let name = format!("curves{}", suffix(v));
+            let of_variant: Vec<RunData> = runs.iter().filter(|r| &r.variant == v).cloned().collect();
+            let title = format!("{}: {}", opts.title, v.as_deref().unwrap_or("no variant"));
+            figures::learning_curves(&group(&of_variant), &out.join(&name), &title)?;
+            writeln!(md, "![learning curves, {title}]({name}.png)\n").unwrap();
+            files.push(format!("{name}.png"));
+        }
+    }
     writeln!(
         md,
         "## Summary\n\nEach cell: mean over seeds [95% bootstrap CI].\n\n{}",
         summary_md(&rows, opts.threshold)
     )
     .unwrap();
-
-    let z_runs: Vec<&RunData> = runs
-        .iter()
-        .filter(|r| r.config.method == Method::Z && r.dir.join("zmaps.csv").is_file())
-        .collect();
-    if let Some(first) = z_runs.iter().min_by_key(|r| (r.config.rollouts, r.config.seed)) {
-        let (i, j) = opts.pair;
-        if i >= map.n_tasks() || j >= map.n_tasks() || i >= j {
-            return Err(Error::invalid(
-                "report pair",
-                format!("expected two tasks i < j of 0..{}, got ({i}, {j})", map.n_tasks()),
-            ));
-        }
-        let zmaps = figures::ZMaps::load(&first.dir.join("zmaps.csv"), &map)?;
-        let name = format!("zmap_{i}_{j}");
-        zmaps.draw(
-            &map,
-            (i, j),
-            &out.join(&name),
-            &format!("Z(share | s), tasks {i} & {j}: {}", first.dir.display()),
-        )?;
-        files.push(format!("{name}.png"));
-        writeln!(md, "## Sharing confidence (paper Figs. 4-6)\n\nRaw Z_{i}{j}(share | s) on every free cell of one run (E = {}, seed {}) at several iterations (no Z_c, no blur).\n\n![Z map]({name}.png)\n", first.config.rollouts, first.config.seed).unwrap();
-        let fields = distance_fields(&map);
-        let oracle = Oracle::new(&map, &fields, OracleSource::Auto).expect("auto oracle exists");
-        let all: Vec<figures::ZMaps> = z_runs
-            .iter()
-            .map(|r| figures::ZMaps::load(&r.dir.join("zmaps.csv"), &map))
-            .collect::<Result<_>>()?;
-        let labelled: Vec<(usize, &figures::ZMaps)> =
-            z_runs.iter().zip(&all).map(|(r, z)| (r.config.rollouts, z)).collect();
-        figures::agreement(&labelled, &map, &oracle, &out.join("z_agreement"))?;
-        files.push("z_agreement.png".into());
-        let source = if map.regions.is_some() {
-            "the map's regions"
-        } else {
-            "the computed oracle (no regions on this map)"
-        };
-        writeln!(md, "## Z against the oracle\n\nPrecision and recall of Z's share decisions (Z(share | s) > 0.5) against {source}, per task pair, mean over seeds, by E.\n\n![agreement](z_agreement.png)\n").unwrap();
+    for v in &variants {
+        let of_variant: Vec<&RunData> = runs.iter().filter(|r| &r.variant == v).collect();
+        z_sections(&of_variant, v, &map, opts, out, &mut md, &mut files)?;
     }
     if let Some(cfg) = &opts.config_text {
         writeln!(md, "## Configuration\n\n```toml\n{}\n```\n", cfg.trim_end()).unwrap();
@@ -442,4 +442,69 @@ pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resul
     write_atomic(&out.join("report.md"), md.as_bytes())?;
     files.push("report.md".into());
     Ok(files)
+}
+
+/// File-name suffix of a variant's figures (none without variants).
+fn suffix(variant: &Option<String>) -> String {
+    variant.as_ref().map_or(String::new(), |v| format!("_{v}"))
+}
+
+/// The Z map of one run and Z's agreement with the oracle over the Z runs of `runs` (one
+/// variant's), into `out` and `md`.
+fn z_sections(
+    runs: &[&RunData],
+    variant: &Option<String>,
+    map: &Map,
+    opts: &ReportOptions,
+    out: &Path,
+    md: &mut String,
+    files: &mut Vec<String>,
+) -> Result<()> {
+    let z_runs: Vec<&RunData> = runs
+        .iter()
+        .copied()
+        .filter(|r| r.config.method == Method::Z && r.dir.join("zmaps.csv").is_file())
+        .collect();
+    let Some(first) = z_runs.iter().min_by_key(|r| (r.config.rollouts, r.config.seed)) else {
+        return Ok(());
+    };
+    let (i, j) = opts.pair;
+    if i >= map.n_tasks() || j >= map.n_tasks() || i >= j {
+        return Err(Error::invalid(
+            "report pair",
+            format!("expected two tasks i < j of 0..{}, got ({i}, {j})", map.n_tasks()),
+        ));
+    }
+    let (sfx, of) = (
+        suffix(variant),
+        variant.as_ref().map_or(String::new(), |v| format!(", variant {v}")),
+    );
+    let zmaps = figures::ZMaps::load(&first.dir.join("zmaps.csv"), map)?;
+    let name = format!("zmap_{i}_{j}{sfx}");
+    zmaps.draw(
+        map,
+        (i, j),
+        &out.join(&name),
+        &format!("Z(share | s), tasks {i} & {j}: {}", first.dir.display()),
+    )?;
+    files.push(format!("{name}.png"));
+    writeln!(md, "## Sharing confidence (paper Figs. 4-6){of}\n\nRaw Z_{i}{j}(share | s) on every free cell of one run (E = {}, seed {}) at several iterations (no Z_c, no blur).\n\n![Z map]({name}.png)\n", first.config.rollouts, first.config.seed).unwrap();
+    let fields = distance_fields(map);
+    let oracle = Oracle::new(map, &fields, OracleSource::Auto).expect("auto oracle exists");
+    let all: Vec<figures::ZMaps> = z_runs
+        .iter()
+        .map(|r| figures::ZMaps::load(&r.dir.join("zmaps.csv"), map))
+        .collect::<Result<_>>()?;
+    let labelled: Vec<(usize, &figures::ZMaps)> =
+        z_runs.iter().zip(&all).map(|(r, z)| (r.config.rollouts, z)).collect();
+    let name = format!("z_agreement{sfx}");
+    figures::agreement(&labelled, map, &oracle, &out.join(&name))?;
+    files.push(format!("{name}.png"));
+    let source = if map.regions.is_some() {
+        "the map's regions"
+    } else {
+        "the computed oracle (no regions on this map)"
+    };
+    writeln!(md, "## Z against the oracle{of}\n\nPrecision and recall of Z's share decisions (Z(share | s) > 0.5) against {source}, per task pair, mean over seeds, by E.\n\n![agreement]({name}.png)\n").unwrap();
+    Ok(())
 }

@@ -206,3 +206,189 @@ fn config_paths_are_normalised() {
     let cwd = std::env::current_dir().unwrap();
     assert_eq!(normalize(&cwd.join("configs/paper/../maps")), Path::new("configs/maps"));
 }
+
+fn with_variants(extra: &str) -> sef::Result<ExperimentConfig> {
+    let text = format!(
+        r#"
+name = "ablation"
+map = "maps/map1.toml"
+methods = ["oracle", "z"]
+rollouts = [2]
+seeds = [1, 2]
+iterations = 4
+[train]
+hidden = [16]
+checkpoint_every = 2
+zmap_every = 2
+{extra}
+"#
+    );
+    ExperimentConfig::parse(&text, "ablation.toml", &repo("configs"))
+}
+
+const TWO_VARIANTS: &str = "[variants.zc01]\nz_c = 0.1\n[variants.head]\nvariant = \"head\"\n";
+
+#[test]
+fn variants_name_their_runs_and_override_after_train() {
+    let cfg = with_variants(TWO_VARIANTS).unwrap();
+    let names: Vec<String> = cfg.cells().iter().map(|c| c.name()).collect();
+    // Rollouts, then variant (by name), then method, then seed.
+    assert_eq!(
+        names,
+        [
+            "oracle-head-e2-s1",
+            "oracle-head-e2-s2",
+            "z-head-e2-s1",
+            "z-head-e2-s2",
+            "oracle-zc01-e2-s1",
+            "oracle-zc01-e2-s2",
+            "z-zc01-e2-s1",
+            "z-zc01-e2-s2"
+        ]
+    );
+    let cells = cfg.cells();
+    let zc01 = cfg.train_config(&cells[6], "ablation").unwrap();
+    let head = cfg.train_config(&cells[2], "ablation").unwrap();
+    let default = sef::TrainConfig::default();
+    assert_eq!(
+        (zc01.z_c, zc01.variant, zc01.hidden.clone()),
+        (0.1, default.variant, vec![16])
+    );
+    assert_eq!((head.z_c, head.variant), (default.z_c, sef::sharing::Variant::Head));
+    // The report reads the variant back from the folder name and the run's config.
+    for c in &cells {
+        let v = sef::runs::variant_of(&c.name(), c.method, c.rollouts, c.seed);
+        assert_eq!(v, c.variant, "{}", c.name());
+    }
+    assert_eq!(sef::runs::variant_of("z-e2-s1", Method::Z, 2, 1), None);
+    // Without variants the names are as before.
+    assert_eq!(tiny().cells()[0].name(), "independent-e2-s1");
+}
+
+#[test]
+fn bad_variants_are_refused_with_the_section_and_the_nearest_key() {
+    let err = |extra: &str| with_variants(extra).unwrap_err().to_string();
+    let e = err("[variants.zc01]\nz_cc = 0.1\n");
+    assert!(e.contains("[variants.zc01]") && e.contains("did you mean `z_c`"), "{e}");
+    let e = err("[variants.long]\niterations = 9\n");
+    assert!(
+        e.contains("[variants.long].iterations") && e.contains("set by the experiment's grid"),
+        "{e}"
+    );
+    let e = err("[variants.big]\nz_c = 7.0\n");
+    assert!(e.contains("z_c"), "{e}");
+    let e = err("[variants.\"a/b\"]\nz_c = 0.1\n");
+    assert!(e.contains("variants.a/b") && e.contains("variant name"), "{e}");
+    let e = err("[variants.x]\nstarts = \"table\"\nmap = \"m\"\n");
+    assert!(e.contains("[variants.x].map"), "{e}");
+}
+
+#[test]
+fn variant_experiments_resume_and_merge_shards_into_one_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = with_variants(TWO_VARIANTS).unwrap();
+    let (a, b) = (dir.path().join("shard0"), dir.path().join("shard1"));
+    assert_eq!(
+        experiment::run(&cfg, &a, 2, Shard { index: 0, count: 2 }, false)
+            .unwrap()
+            .len(),
+        4
+    );
+    // Shard 1 stops half way: one run is left at its checkpoint, and the next call resumes
+    // it to the run it would have been.
+    assert_eq!(
+        experiment::run(&cfg, &b, 2, Shard { index: 1, count: 2 }, false)
+            .unwrap()
+            .len(),
+        4
+    );
+    let cell = b.join("z-zc01-e2-s2");
+    let complete = std::fs::read_to_string(cell.join("curves.csv")).unwrap();
+    let mut partial = sef::Run::new(cfg.train_config(&cfg.cells()[7], "ablation").unwrap()).unwrap();
+    partial.step().unwrap();
+    partial.step().unwrap();
+    std::fs::remove_dir_all(&cell).unwrap();
+    std::fs::create_dir_all(&cell).unwrap();
+    partial.save(&cell).unwrap();
+    std::fs::write(cell.join("config.toml"), partial.config.to_toml()).unwrap();
+    let again = experiment::run(&cfg, &b, 1, Shard { index: 1, count: 2 }, false).unwrap();
+    assert_eq!(again, vec!["z-zc01-e2-s2".to_string()]);
+    assert_eq!(std::fs::read_to_string(cell.join("curves.csv")).unwrap(), complete);
+    // The shards' report: one row per method × variant, both seeds in each.
+    let out = dir.path().join("report");
+    let files = experiment::report(&[a, b], &out).unwrap();
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = summary.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let keys: Vec<(&str, &str, &str)> = rows.iter().map(|r| (r[0], r[1], r[3])).collect();
+    assert_eq!(
+        keys,
+        [
+            ("oracle", "head", "2"),
+            ("oracle", "zc01", "2"),
+            ("z", "head", "2"),
+            ("z", "zc01", "2")
+        ],
+        "{summary}"
+    );
+    assert!(summary.starts_with("method,variant,rollouts,seeds,"), "{summary}");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("| method | variant | E |") && md.contains("| z | zc01 | 2 | 2 |"),
+        "{md}"
+    );
+    // Four curves fit one figure; Z maps and agreement per variant.
+    for f in [
+        "curves.png",
+        "zmap_0_1_head.png",
+        "zmap_0_1_zc01.png",
+        "z_agreement_zc01.png",
+    ] {
+        assert!(
+            files.contains(&f.to_string()) && out.join(f).is_file(),
+            "{f}: {files:?}"
+        );
+    }
+    // Each run trained with its variant's overrides.
+    let run_config =
+        |name: &str| sef::TrainConfig::load(&dir.path().join("shard0").join(name).join("config.toml")).unwrap();
+    assert_eq!(run_config("z-zc01-e2-s1").z_c, 0.1);
+    assert_eq!(run_config("z-head-e2-s1").variant, sef::sharing::Variant::Head);
+}
+
+#[test]
+fn many_variants_get_one_curves_figure_each() {
+    let dir = tempfile::tempdir().unwrap();
+    let variants: String = (1..=5).map(|i| format!("[variants.zc{i}]\nz_c = 0.{i}\n")).collect();
+    let cfg = with_variants(&variants).unwrap();
+    let cfg = ExperimentConfig {
+        seeds: vec![1],
+        iterations: 2,
+        ..cfg
+    };
+    experiment::run(&cfg, dir.path(), 2, Shard::ALL, false).unwrap();
+    // 2 methods × 5 variants = 10 curves, more than the palette tells apart.
+    let files = experiment::report(&[dir.path().to_path_buf()], dir.path()).unwrap();
+    assert!(!files.contains(&"curves.png".to_string()), "{files:?}");
+    for i in 1..=5 {
+        let f = format!("curves_zc{i}.png");
+        assert!(files.contains(&f) && dir.path().join(&f).is_file(), "{f}: {files:?}");
+    }
+}
+
+#[test]
+fn seed_lists_parse_ranges_and_refuse_repeats() {
+    assert_eq!(experiment::parse_seeds("1-10").unwrap(), (1..=10).collect::<Vec<u64>>());
+    assert_eq!(experiment::parse_seeds("1,2,5").unwrap(), vec![1, 2, 5]);
+    assert_eq!(experiment::parse_seeds("1-3, 7").unwrap(), vec![1, 2, 3, 7]);
+    for (bad, why) in [
+        ("1-3,2", "each seed once"),
+        ("5-1", "low to high"),
+        ("x", "whole numbers"),
+        ("", "whole numbers"),
+        ("9223372036854775808", "at most"),
+        ("0-20000", "at most 10000"),
+    ] {
+        let e = experiment::parse_seeds(bad).unwrap_err();
+        assert!(e.contains(why), "{bad}: {e}");
+    }
+}
