@@ -302,15 +302,24 @@ pub fn precision_recall(z: &[f32], oracle: &Oracle, pair: (usize, usize)) -> (f6
 type Curve = Vec<(f64, f64)>;
 /// Precision and recall curves per (task pair, E).
 type Agreement = BTreeMap<((usize, usize), usize), (Curve, Curve)>;
+/// Per (task pair, E) and recorded iteration: each run's precision and recall.
+type PerRun = BTreeMap<((usize, usize), usize), BTreeMap<usize, RunValues>>;
+/// Each run's precision and recall at one recorded iteration.
+type RunValues = (Vec<f64>, Vec<f64>);
 
-fn agreement_curves(runs: &[(usize, &ZMaps)], map: &Map, oracle: &Oracle) -> Agreement {
-    let mut out = BTreeMap::new();
+/// The finite values of `xs` (a run's precision is undefined where Z shares nowhere).
+fn finite(xs: &[f64]) -> Vec<f64> {
+    xs.iter().copied().filter(|x| x.is_finite()).collect()
+}
+
+fn per_run(runs: &[(usize, &ZMaps)], map: &Map, oracle: &Oracle) -> PerRun {
+    let mut out = PerRun::new();
     let mut es: Vec<usize> = runs.iter().map(|r| r.0).collect();
     es.sort();
     es.dedup();
     for pair in pairs(map.n_tasks()) {
         for &e in &es {
-            let mut by_it: BTreeMap<usize, (Vec<f64>, Vec<f64>)> = BTreeMap::new();
+            let by_it = out.entry((pair, e)).or_default();
             for (_, z) in runs.iter().filter(|r| r.0 == e) {
                 for (&it, v) in z.z.get(&pair).into_iter().flatten() {
                     let (p, r) = precision_recall(v, oracle, pair);
@@ -319,24 +328,58 @@ fn agreement_curves(runs: &[(usize, &ZMaps)], map: &Map, oracle: &Oracle) -> Agr
                     entry.1.push(r);
                 }
             }
-            let finite_mean = |xs: &[f64]| {
-                let f: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
-                if f.is_empty() { f64::NAN } else { mean(&f) }
-            };
-            let prec = by_it
-                .iter()
-                .map(|(&it, (p, _))| (it as f64, finite_mean(p)))
-                .filter(|x| x.1.is_finite())
-                .collect();
-            let rec = by_it
-                .iter()
-                .map(|(&it, (_, r))| (it as f64, finite_mean(r)))
-                .filter(|x| x.1.is_finite())
-                .collect();
-            out.insert((pair, e), (prec, rec));
         }
     }
     out
+}
+
+fn agreement_curves(per_run: &PerRun) -> Agreement {
+    let curve = |by_it: &BTreeMap<usize, RunValues>, pick: fn(&RunValues) -> &Vec<f64>| {
+        by_it
+            .iter()
+            .filter_map(|(&it, runs)| {
+                let f = finite(pick(runs));
+                (!f.is_empty()).then(|| (it as f64, mean(&f)))
+            })
+            .collect()
+    };
+    per_run
+        .iter()
+        .map(|(&key, by_it)| (key, (curve(by_it, |r| &r.0), curve(by_it, |r| &r.1))))
+        .collect()
+}
+
+/// `z_agreement.csv`: per task pair, E and recorded iteration, the precision and recall of
+/// Z's share decisions against the oracle, mean over runs with a 95% bootstrap interval, and
+/// `oracle_share`, the fraction of free cells the oracle shares (the precision of sharing
+/// everywhere, so the level a precision must beat).
+pub fn agreement_csv(runs: &[(usize, &ZMaps)], map: &Map, oracle: &Oracle) -> String {
+    let mut s = String::from(
+        "task_i,task_j,rollouts,iteration,runs,precision,precision_lo,precision_hi,recall,recall_lo,recall_hi,oracle_share\n",
+    );
+    for (((i, j), e), by_it) in per_run(runs, map, oracle) {
+        let shared = (0..map.cells.len()).filter(|&c| oracle.share(c, i, j)).count();
+        let base = shared as f64 / map.cells.len() as f64;
+        for (it, (p, r)) in by_it {
+            let est = |xs: &[f64], seed: u64| {
+                let f = finite(xs);
+                if f.is_empty() {
+                    ",,".to_string()
+                } else {
+                    let e = bootstrap(&f, seed);
+                    format!("{},{},{}", e.mean, e.lo, e.hi)
+                }
+            };
+            let seed = (it * 1000 + i * 31 + j) as u64;
+            s.push_str(&format!(
+                "{i},{j},{e},{it},{},{},{},{base}\n",
+                p.len(),
+                est(&p, seed),
+                est(&r, seed + 1)
+            ));
+        }
+    }
+    s
 }
 
 fn draw_agreement<DB: DrawingBackend>(
@@ -406,7 +449,7 @@ fn draw_agreement<DB: DrawingBackend>(
 
 /// Z's agreement with the oracle over iterations: one panel per pair.
 pub fn agreement(runs: &[(usize, &ZMaps)], map: &Map, oracle: &Oracle, stem: &Path) -> Result<()> {
-    let curves = agreement_curves(runs, map, oracle);
+    let curves = agreement_curves(&per_run(runs, map, oracle));
     let n = pairs(map.n_tasks()).len();
     let cols = n.min(3) as u32;
     let size = ((380 * cols).max(640), 300 * n.div_ceil(3) as u32 + 40);

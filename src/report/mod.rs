@@ -499,12 +499,16 @@ fn z_sections(
         z_runs.iter().zip(&all).map(|(r, z)| (r.config.rollouts, z)).collect();
     let name = format!("z_agreement{sfx}");
     figures::agreement(&labelled, map, &oracle, &out.join(&name))?;
-    files.push(format!("{name}.png"));
+    write_atomic(
+        &out.join(format!("{name}.csv")),
+        figures::agreement_csv(&labelled, map, &oracle).as_bytes(),
+    )?;
+    files.extend([format!("{name}.png"), format!("{name}.csv")]);
     let source = if map.regions.is_some() {
         "the map's regions"
     } else {
         "the computed oracle (no regions on this map)"
     };
-    writeln!(md, "## Z against the oracle{of}\n\nPrecision and recall of Z's share decisions (Z(share | s) > 0.5) against {source}, per task pair, mean over seeds, by E.\n\n![agreement]({name}.png)\n").unwrap();
+    writeln!(md, "## Z against the oracle{of}\n\nPrecision and recall of Z's share decisions (Z(share | s) > 0.5) against {source}, per task pair, mean over seeds, by E; the numbers with 95% intervals, and the fraction of cells the oracle shares, are in `{name}.csv`.\n\n![agreement]({name}.png)\n").unwrap();
     Ok(())
 }

@@ -123,9 +123,21 @@ fn experiment_runs_resumes_and_reports() {
         "curves.png",
         "zmap_0_1.png",
         "z_agreement.png",
+        "z_agreement.csv",
         "report.md",
     ] {
         assert!(files.contains(&f.to_string()) && out.join(f).is_file(), "{f}");
+    }
+    // Z against the oracle: per E and recorded iteration (1, 2, 4, 6) of pair (0, 1), both
+    // seeds, precision and recall in [0, 1] where defined.
+    let agreement = std::fs::read_to_string(out.join("z_agreement.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = agreement.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2 * 4, "{agreement}");
+    for r in &rows {
+        assert_eq!((r[0], r[1], r[4]), ("0", "1", "2"), "{agreement}");
+        for v in [r[5], r[8], r[11]].into_iter().filter(|v| !v.is_empty()) {
+            assert!((0.0..=1.0).contains(&v.parse::<f64>().unwrap()), "{agreement}");
+        }
     }
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert_eq!(summary.lines().count(), 1 + 4, "{summary}");

@@ -47,21 +47,180 @@ fn mean(xs: &[f32]) -> f32 {
     xs.iter().sum::<f32>() / xs.len() as f32
 }
 
+/// Where Z is read at the end of `run`, and how often: for each pair, the visits of tasks i
+/// and j to each cell in one episode from every free cell (the uniform starts of training)
+/// under their current policies (seeded). Returns Z's share rates against the oracle, over
+/// those visits: the fraction of visits to cells where the oracle shares at which
+/// Z(share | s) > 0.5 (`z`: raw Z per pair and cell at the run's last iteration), and the
+/// same where the oracle does not share.
+fn share_rates(run: &Run, z: &[Vec<f32>], oracle: &sef::env::Oracle) -> (f64, f64) {
+    use rand::SeedableRng;
+    let snapshot = run.agent.snapshot(Layout::PerRow).unwrap();
+    let (map, rules) = (&run.map, run.config.rules());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let visited: Vec<Vec<f64>> = (0..map.n_tasks())
+        .map(|k| {
+            let episodes: Vec<_> = (0..map.cells.len())
+                .map(|c| {
+                    sef::rollout::run_episode(map, &rules, k, c, |s| {
+                        sef::rollout::sample_action(&snapshot.pi[k][s], &mut rng)
+                    })
+                })
+                .collect();
+            let mut visits = vec![0.0; map.cells.len()];
+            for c in episodes.iter().flat_map(|e| &e.states) {
+                visits[*c] += 1.0;
+            }
+            visits
+        })
+        .collect();
+    let (mut shared, mut not_shared) = ((0.0, 0.0), (0.0, 0.0));
+    for ((i, j), row) in sef::sharing::z::pairs(map.n_tasks()).into_iter().zip(z) {
+        for (c, &p) in row.iter().enumerate() {
+            let visits = visited[i][c] + visited[j][c];
+            let counts = if oracle.share(c, i, j) {
+                &mut shared
+            } else {
+                &mut not_shared
+            };
+            counts.0 += visits * f64::from(u8::from(p > 0.5));
+            counts.1 += visits;
+        }
+    }
+    (shared.0 / shared.1, not_shared.0 / not_shared.1)
+}
+
 #[test]
-fn every_method_learns_the_gated_map() {
-    // 400 iterations of E = 8 (about 5 s a method in release mode), the methods side by side.
-    // Measured over seeds 1-2: the last 50 iterations average 2-31 redundant steps against
-    // 48.5-49 for the near-uniform initial policies.
-    let iterations = 400;
-    let curves = curves_side_by_side(Method::ALL.map(|m| config(m, iterations, 1)).to_vec(), Layout::PerRow);
-    for (method, c) in Method::ALL.into_iter().zip(curves) {
-        let (first, last) = (mean(&c[..10]), mean(&c[iterations - 50..]));
-        assert!(
-            first > 45.0,
-            "{method}: the initial policy is near-uniform, far from optimal; got {first}"
+fn sharing_beats_independent_learners_on_the_five_rooms() {
+    // The paper's main effect (Figs. 2-3) at CI size: map 2, E = 8, seeds 1-2, 500
+    // iterations. Over the study's ten seeds (docs/reproduction.md), iterations 451-500
+    // average 19.8 redundant steps (sd 5.1 over seeds) for independent learners, 1.9 for
+    // oracle sharing and 6.1 for Z; over every pair of those seeds, the pair's mean is at
+    // least 11.5 steps (oracle) and 7.7 steps (Z) below independent's and at most 0.17 and
+    // 0.50 of it. So each must be 5 steps below independent and at most 0.6 of it: every
+    // seed pair of the study passes, and two pairs of independent runs pass against each
+    // other (a Z that shares nothing useful) in 2.4% of cases.
+    let iterations = 500;
+    let config = |method, seed| TrainConfig {
+        map: repo("configs/maps/map2.toml"),
+        method,
+        rollouts: 8,
+        iterations,
+        seed,
+        ..TrainConfig::default()
+    };
+    let methods = [Method::Independent, Method::Oracle, Method::Z, Method::Compound];
+    let configs: Vec<TrainConfig> = methods.iter().flat_map(|&m| [config(m, 1), config(m, 2)]).collect();
+    let map = sef::env::Map::load(&repo("configs/maps/map2.toml")).unwrap();
+    let fields = sef::env::distance_fields(&map);
+    let oracle = sef::env::Oracle::new(&map, &fields, sef::env::OracleSource::Regions).unwrap();
+    let (curves, rates): (Vec<Vec<f32>>, Vec<(f64, f64)>) = std::thread::scope(|s| {
+        let handles: Vec<_> = configs
+            .into_iter()
+            .map(|cfg| s.spawn(|| run_with_share_rates(cfg, &oracle)))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).unzip()
+    });
+    // Every method learns: from near-uniform policies (47.6-49.7 redundant steps over the
+    // first 10 iterations on every seed of the study) to at most 0.75 of that (the
+    // compound policy's worst pair of seeds: 0.69).
+    for (k, method) in methods.iter().enumerate() {
+        for c in &curves[2 * k..2 * k + 2] {
+            let first = mean(&c[..10]);
+            assert!(first > 45.0, "{method}: near-uniform at first, got {first:.1}");
+        }
+        let (first, last) = (
+            mean(&[mean(&curves[2 * k][..10]), mean(&curves[2 * k + 1][..10])]),
+            mean(&[mean(&curves[2 * k][450..]), mean(&curves[2 * k + 1][450..])]),
         );
         assert!(last < 0.75 * first, "{method}: redundant steps {first:.1} -> {last:.1}");
     }
+    let end = |k: usize| mean(&[mean(&curves[2 * k][450..]), mean(&curves[2 * k + 1][450..])]);
+    let independent = end(0);
+    for (k, method) in methods.iter().enumerate().take(3).skip(1) {
+        let m = end(k);
+        assert!(
+            m <= independent - 5.0 && m <= 0.6 * independent,
+            "{method}: {m:.1} redundant steps against independent's {independent:.1} over iterations 451-500"
+        );
+    }
+    // Z shares, and more where the oracle does: at iteration 500, over the visits of its
+    // tasks' policies from every start (`share_rates`), pooled over its two seeds. Over the
+    // ten seeds (`z_share_rates_over_ten_seeds`), Z(share) > 0.5 on 35% of the visits where
+    // the oracle shares and 20% elsewhere; pooled over any two of those seeds, at least 11%
+    // where the oracle shares, and more than elsewhere for 44 of the 45 seed pairs.
+    let pooled = |f: fn(&(f64, f64)) -> f64| (f(&rates[4]) + f(&rates[5])) / 2.0;
+    let (shared, elsewhere) = (pooled(|r| r.0), pooled(|r| r.1));
+    assert!(
+        shared >= 0.1 && shared > elsewhere,
+        "Z shares on {shared:.2} of the visits where the oracle shares and {elsewhere:.2} of the others"
+    );
+}
+
+/// A whole run's curve (mean redundant steps over tasks per iteration) and, for Z, its
+/// share rates against `oracle` at the end ([`share_rates`]; NaN for other methods).
+fn run_with_share_rates(cfg: TrainConfig, oracle: &sef::env::Oracle) -> (Vec<f32>, (f64, f64)) {
+    let mut run = Run::new(cfg).unwrap();
+    let (mut curve, mut last_zmap) = (Vec::new(), Vec::new());
+    while !run.done() {
+        let log = run.step().unwrap();
+        curve.push(log.tasks.iter().map(|t| t.stats.redundant_steps).sum::<f32>() / log.tasks.len() as f32);
+        if !log.z_share.is_empty() {
+            last_zmap = log.z_share;
+        }
+    }
+    let rates = if last_zmap.is_empty() {
+        (f64::NAN, f64::NAN)
+    } else {
+        share_rates(&run, &last_zmap, oracle)
+    };
+    (curve, rates)
+}
+
+/// The ten-seed measurement behind the share-rate bounds of
+/// `sharing_beats_independent_learners_on_the_five_rooms` (about 3 minutes on 2 cores):
+/// `cargo test --release -- --ignored z_share_rates_over_ten_seeds --nocapture`.
+#[test]
+#[ignore]
+fn z_share_rates_over_ten_seeds() {
+    let map = sef::env::Map::load(&repo("configs/maps/map2.toml")).unwrap();
+    let fields = sef::env::distance_fields(&map);
+    let oracle = sef::env::Oracle::new(&map, &fields, sef::env::OracleSource::Regions).unwrap();
+    let rates: Vec<(f64, f64)> = std::thread::scope(|s| {
+        let handles: Vec<_> = (1..=10)
+            .map(|seed| {
+                let cfg = TrainConfig {
+                    map: repo("configs/maps/map2.toml"),
+                    method: Method::Z,
+                    rollouts: 8,
+                    iterations: 500,
+                    seed,
+                    ..TrainConfig::default()
+                };
+                let oracle = &oracle;
+                s.spawn(move || run_with_share_rates(cfg, oracle).1)
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (seed, (shared, elsewhere)) in (1..).zip(&rates) {
+        println!(
+            "seed {seed}: Z shares on {shared:.3} of the visits where the oracle shares, {elsewhere:.3} elsewhere"
+        );
+    }
+    let pairs: Vec<(f64, f64)> = (0..10)
+        .flat_map(|a| ((a + 1)..10).map(move |b| (a, b)))
+        .map(|(a, b)| ((rates[a].0 + rates[b].0) / 2.0, (rates[a].1 + rates[b].1) / 2.0))
+        .collect();
+    let min_shared = pairs.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let more = pairs.iter().filter(|p| p.0 > p.1).count();
+    println!(
+        "seed pairs: pooled share rate where the oracle shares >= {min_shared:.3}; above elsewhere in {more} of 45"
+    );
+    assert!(
+        min_shared >= 0.1 && more >= 40,
+        "the bounds of the CI test no longer hold"
+    );
 }
 
 #[test]
