@@ -292,7 +292,16 @@ impl Run {
 
     /// Trains to the configured number of iterations, checkpointing into `out` every
     /// `checkpoint_every` iterations and at the end; `on_iteration` sees every iteration.
-    pub fn train(&mut self, out: &Path, on_iteration: &mut dyn FnMut(&Run, &IterationLog)) -> Result<()> {
+    /// The loop runs on a thread of the current rayon pool (the caller's own if it is one),
+    /// so the iteration's serial parts and its parallel ones share the pool's threads:
+    /// driven from outside the pool, every parallel part had to wake a sleeping worker and
+    /// the run took 5% longer (map 2, `z`, E = 24, 2 threads: 29,000 context switches
+    /// against 12,500).
+    pub fn train(&mut self, out: &Path, on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send)) -> Result<()> {
+        rayon::scope(|_| self.train_here(out, on_iteration))
+    }
+
+    fn train_here(&mut self, out: &Path, on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send)) -> Result<()> {
         if !self.resumable {
             return Err(Error::invalid(
                 out.display().to_string(),
