@@ -41,6 +41,7 @@ def name(m, e, s, v=None): return f"{m}-{v}-e{e}-s{s}" if v else f"{m}-e{e}-s{s}
 
 SEEDS = range(1, 11)
 envs = [('env1-gated', 2), ('env2-five-rooms', 4), ('env3-open', 4)]
+RUNS = {env: load(os.path.join(ROOT, env)) for env, _ in envs}
 out = []
 def p(*a): out.append(' '.join(str(x) for x in a))
 
@@ -48,7 +49,7 @@ p("### C1, C4: independent learners' redundant steps minus SEF's, per E (mean ov
 p("| environment | E | independent AUC | oracle AUC | z AUC | independent − oracle | independent − z |")
 p("|---|---|---|---|---|---|---|")
 for env, n in envs:
-    runs = load(os.path.join(ROOT, env))
+    runs = RUNS[env]
     for e in (8, 16, 24):
         a = {m: [auc(runs[name(m, e, s)]) for s in SEEDS] for m in ('independent', 'oracle', 'z')}
         d_o = [x - y for x, y in zip(a['independent'], a['oracle'])]
@@ -59,7 +60,7 @@ p("### Final redundant steps (mean over iterations 991-1000, 95% bootstrap CI ov
 p("| environment | E | independent | compound | oracle | z |")
 p("|---|---|---|---|---|---|")
 for env, n in envs:
-    runs = load(os.path.join(ROOT, env))
+    runs = RUNS[env]
     for e in (8, 16, 24):
         cells = [fmt(boot([final(runs[name(m, e, s)]) for s in SEEDS])) for m in ('independent', 'compound', 'oracle', 'z')]
         p(f"| {env} | {e} | " + " | ".join(cells) + " |")
@@ -68,7 +69,7 @@ p("### C2: tasks stuck at the end (a task's mean redundant steps over iterations
 p("| environment | E | independent | compound | oracle | z |")
 p("|---|---|---|---|---|---|")
 for env, n in envs:
-    runs = load(os.path.join(ROOT, env))
+    runs = RUNS[env]
     for e in (8, 16, 24):
         cells = []
         for m in ('independent', 'compound', 'oracle', 'z'):
@@ -80,7 +81,7 @@ p("### C3: Z against oracle sharing (z − oracle, paired by seed, 95% CI), and 
 p("| environment | E | AUC: z − oracle | final: z − oracle | (indep. − z) / (indep. − oracle), AUC |")
 p("|---|---|---|---|---|")
 for env, n in envs:
-    runs = load(os.path.join(ROOT, env))
+    runs = RUNS[env]
     for e in (8, 16, 24):
         az = [auc(runs[name('z', e, s)]) for s in SEEDS]; ao = [auc(runs[name('oracle', e, s)]) for s in SEEDS]
         ai = [auc(runs[name('independent', e, s)]) for s in SEEDS]
