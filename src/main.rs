@@ -407,7 +407,11 @@ fn run(cli: Cli) -> sef::Result<()> {
             let cases = if scale {
                 cli::bench::scale_cases()?
             } else {
-                cli::bench::default_cases(std::path::Path::new("configs/maps"))?
+                // The source tree's maps, so `sef bench` runs from any folder.
+                cli::bench::default_cases(std::path::Path::new(concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/configs/maps"
+                )))?
             };
             let cases: Vec<_> = cases
                 .into_iter()
