@@ -152,13 +152,12 @@ pub fn stream(seed: u64, id: u64) -> ChaCha8Rng {
 impl Run {
     /// Loads the map named by the config and initialises the networks from the seed.
     pub fn new(config: TrainConfig) -> Result<Run> {
-        config.validate()?;
         let map = Map::load(&config.map)?;
         Run::on_map(config, map)
     }
 
     /// The same on a map already in memory (`sef bench --scale` generates its maps);
-    /// `config.map` only names it.
+    /// `config.map` only names it. Validates the config first.
     pub fn on_map(config: TrainConfig, map: Map) -> Result<Run> {
         config.validate()?;
         check_memory(&config, &map)?;
@@ -295,8 +294,8 @@ impl Run {
     /// The loop runs on a thread of the current rayon pool (the caller's own if it is one),
     /// so the iteration's serial parts and its parallel ones share the pool's threads:
     /// driven from outside the pool, every parallel part had to wake a sleeping worker and
-    /// the run took 5% longer (map 2, `z`, E = 24, 2 threads: 29,000 context switches
-    /// against 12,500).
+    /// the run took about 4% longer (map 2, `z`, E = 24, 2 threads: 29,000 context
+    /// switches against 12,500).
     pub fn train(&mut self, out: &Path, on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send)) -> Result<()> {
         rayon::scope(|_| self.train_here(out, on_iteration))
     }
