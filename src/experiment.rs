@@ -162,7 +162,7 @@ impl ExperimentConfig {
         Ok(cfg)
     }
 
-    /// The variants' names in file order (sorted), or one `None` without variants.
+    /// The variants' names (by name), or one `None` without variants.
     fn variant_names(&self) -> Vec<Option<String>> {
         if self.variants.is_empty() {
             vec![None]
