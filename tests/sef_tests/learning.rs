@@ -124,18 +124,19 @@ fn sharing_beats_independent_learners_on_the_five_rooms() {
     // Every method learns: from near-uniform policies (47.6-49.7 redundant steps over the
     // first 10 iterations on every seed of the study) to at most 0.75 of that (the
     // compound policy's worst pair of seeds: 0.69).
+    // Mean over method k's two seeds of iterations `range`.
+    let over = |k: usize, range: std::ops::Range<usize>| {
+        mean(&[mean(&curves[2 * k][range.clone()]), mean(&curves[2 * k + 1][range])])
+    };
+    let end = |k: usize| over(k, 450..iterations);
     for (k, method) in methods.iter().enumerate() {
         for c in &curves[2 * k..2 * k + 2] {
             let first = mean(&c[..10]);
             assert!(first > 45.0, "{method}: near-uniform at first, got {first:.1}");
         }
-        let (first, last) = (
-            mean(&[mean(&curves[2 * k][..10]), mean(&curves[2 * k + 1][..10])]),
-            mean(&[mean(&curves[2 * k][450..]), mean(&curves[2 * k + 1][450..])]),
-        );
+        let (first, last) = (over(k, 0..10), end(k));
         assert!(last < 0.75 * first, "{method}: redundant steps {first:.1} -> {last:.1}");
     }
-    let end = |k: usize| mean(&[mean(&curves[2 * k][450..]), mean(&curves[2 * k + 1][450..])]);
     let independent = end(0);
     for (k, method) in methods.iter().enumerate().take(3).skip(1) {
         let m = end(k);
