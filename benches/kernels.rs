@@ -121,10 +121,18 @@ fn rmsprop(c: &mut Criterion) {
     let device = Device::flex();
     let tensor = |v: &[f32]| Tensor::<1>::from_data(TensorData::new(v.to_vec(), [n]), &device);
     let mut g = c.benchmark_group(format!("TF1 RMSProp step, {n} parameters"));
-    g.bench_function("fused host loop", |b| {
-        let (mut theta, mut ms) = (vec![0.01f32; n], vec![1.0f32; n]);
-        b.iter(|| rms.step_host(1e-4, &mut theta, &grad, &mut ms))
-    });
+    // As in a map 2 `z` run: 58% of the gradient's elements in whole runs of 16 zeros.
+    let sparse: Vec<f32> = grad
+        .iter()
+        .enumerate()
+        .map(|(i, &g)| if (i / 16) % 50 < 29 { 0.0 } else { g })
+        .collect();
+    for (name, grad) in [("fused host loop", &grad), ("fused host loop, 58% zero runs", &sparse)] {
+        g.bench_function(name, |b| {
+            let (mut theta, mut ms) = (vec![0.01f32; n], vec![1.0f32; n]);
+            b.iter(|| rms.step_host(1e-4, &mut theta, grad, &mut ms))
+        });
+    }
     g.bench_function("tensor ops", |b| {
         b.iter_batched(
             || (tensor(&vec![0.01; n]), tensor(&grad), tensor(&vec![1.0; n])),

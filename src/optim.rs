@@ -86,11 +86,59 @@ impl Tf1RmsProp {
 
     #[inline(always)]
     fn step_host_loop(&self, lr: f32, theta: &mut [f32], grad: &[f32], ms: &mut [f32]) {
+        // Most gradients are exactly +0: the first layer's rows of cells outside the batch,
+        // the weights of units no live row activated (map 2, `z`: 79% of the elements, 58% in
+        // whole runs of 16). There the update is `ms ← ρ·ms` and the flush, and θ keeps its
+        // bits (θ − (+0/√(ms+ε))·lr = θ), so a run of zeros skips the root and the division.
+        const RUN: usize = 16;
+        let skip = self.skips_zero_gradients(lr);
+        let whole = theta.len() - theta.len() % RUN;
+        let (theta, theta_tail) = theta.split_at_mut(whole);
+        let (grad, grad_tail) = grad.split_at(whole);
+        let (ms, ms_tail) = ms.split_at_mut(whole);
+        let runs = theta
+            .chunks_exact_mut(RUN)
+            .zip(grad.chunks_exact(RUN))
+            .zip(ms.chunks_exact_mut(RUN));
+        for ((t, g), m) in runs {
+            if skip && g.iter().fold(0, |bits, g| bits | g.to_bits()) == 0 {
+                self.decay(m);
+            } else {
+                self.update(lr, t, g, m);
+            }
+        }
+        self.update(lr, theta_tail, grad_tail, ms_tail);
+    }
+
+    /// Whether a +0 gradient provably leaves θ's bits as they are and makes `ms` exactly
+    /// `ρ·ms` before the flush: with ms ≥ 0 (ρ in [0, 1], ms starting ≥ 0), √(ms + ε) > 0
+    /// (ε > 0) and a finite lr ≥ 0, the step is θ − (+0) = θ, and ρ·ms + (+0) = ρ·ms up to
+    /// the sign of a zero, which the flush makes +0 either way.
+    fn skips_zero_gradients(&self, lr: f32) -> bool {
+        (0.0..=1.0).contains(&self.decay)
+            && self.epsilon > 0.0
+            && self.initial_mean_square >= 0.0
+            && lr.is_finite()
+            && lr >= 0.0
+    }
+
+    /// The full update, element by element.
+    #[inline(always)]
+    fn update(&self, lr: f32, theta: &mut [f32], grad: &[f32], ms: &mut [f32]) {
         let (rho, eps) = (self.decay, self.epsilon);
         for ((t, &g), m) in theta.iter_mut().zip(grad).zip(ms.iter_mut()) {
             *m = *m * rho + g * g * (1.0 - rho);
             *m = if *m < SUBNORMAL_BELOW { 0.0 } else { *m };
             *t -= g / (*m + eps).sqrt() * lr;
+        }
+    }
+
+    /// The update for a zero gradient: the mean square decays (and is flushed), θ stays.
+    #[inline(always)]
+    fn decay(&self, ms: &mut [f32]) {
+        for m in ms {
+            *m *= self.decay;
+            *m = if *m < SUBNORMAL_BELOW { 0.0 } else { *m };
         }
     }
 }

@@ -381,19 +381,22 @@ fn tf1_rmsprop_step_by_hand() {
 }
 
 /// The fused host loop of TF1 RMSProp against the same update as Burn tensor ops, over
-/// several steps on random parameters, gradients of mixed scale (exact zeros included, as in
-/// the first layer's unvisited rows, and mean squares about to turn subnormal) and both CPU
-/// backends: identical to the bit, and θ identical to TF1's rule without the flush.
+/// several steps on random parameters, gradients of mixed scale (exact zeros included, single
+/// and in runs longer than the loop's runs of 16 that skip the root, as in the first layer's
+/// unvisited rows, with a -0 inside some runs; parameters at ±0; mean squares about to turn
+/// subnormal) and both CPU backends: identical to the bit, and θ identical to TF1's rule
+/// without the flush.
 fn fused_rmsprop_equals_tensor_ops(device: Device) {
     let rms = Tf1RmsProp::default();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let n = 4099;
-    // Exact zeros on every 7th element, shifted each step, so flushed mean squares then get
-    // a gradient.
+    // Exact zeros on every 7th element and on runs of 40 in every 120 (-0 at one place in
+    // every other run), shifted each step, so flushed mean squares then get a gradient.
     let mut random = |scale: f32, zeros: Option<usize>| -> Vec<f32> {
         (0..n)
             .map(|i| match zeros {
-                Some(shift) if (i + shift) % 7 == 0 => 0.0,
+                Some(shift) if (i + 7 * shift) % 240 == 17 => -0.0,
+                Some(shift) if (i + shift) % 7 == 0 || (i + 7 * shift) % 120 < 40 => 0.0,
                 _ => rng.random_range(-scale..scale),
             })
             .collect()
@@ -404,6 +407,13 @@ fn fused_rmsprop_equals_tensor_ops(device: Device) {
     // it below (where it is flushed to zero).
     let mut ms: Vec<f32> = (0..n).map(|i| if i % 3 == 0 { 1.2e-38 } else { 1.0 }).collect();
     let mut theta = random(0.1, None);
+    for (i, t) in theta.iter_mut().enumerate() {
+        match i % 50 {
+            3 => *t = -0.0,
+            4 => *t = 0.0,
+            _ => {}
+        }
+    }
     // TF1's rule without the flush: θ must come out the same.
     let (mut theta_ref, mut ms_ref) = (theta.clone(), ms.clone());
     let (mut theta_t, mut ms_t) = (to_tensor(&theta), to_tensor(&ms));
