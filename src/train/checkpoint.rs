@@ -106,27 +106,32 @@ fn bytes_of(path: &Path) -> Result<Vec<u8>> {
 
 /// Writes the run's checkpoint to `dir` atomically (staged in a sibling, then renamed).
 pub fn save(run: &Run, dir: &Path) -> Result<()> {
-    write(run, dir, true)
+    write(files(run, true), dir)
 }
 
 /// Writes a model for shipping: the networks in half precision, the map, config and curves,
 /// no optimizer state (a few MB; evaluates, draws, but does not resume).
 pub fn export(run: &Run, dir: &Path) -> Result<()> {
-    write(run, dir, false)
+    write(files(run, false), dir)
 }
 
-fn write(run: &Run, dir: &Path, optimizer_state: bool) -> Result<()> {
-    let staged = dir.with_file_name(format!(
-        ".{}.staged",
-        dir.file_name().and_then(|n| n.to_str()).unwrap_or("checkpoint")
-    ));
-    if staged.exists() {
-        std::fs::remove_dir_all(&staged).map_err(|e| Error::io(&staged, e))?;
-    }
-    create_dir(&staged.join("nets"))?;
-    if optimizer_state {
-        create_dir(&staged.join("optim"))?;
-    }
+/// A checkpoint's files, serialised, for [`write`] to write later (on another thread while
+/// the run goes on).
+pub fn stage(run: &Run) -> Result<Vec<File>> {
+    files(run, true).collect()
+}
+
+/// About how many bytes [`stage`] holds for `run`: θ and the optimizer's mean squares, f32.
+pub fn staged_size(run: &Run) -> usize {
+    8 * run.agent.all().map(|t| t.net.num_params()).sum::<usize>()
+}
+
+/// One file of a checkpoint: its path in the checkpoint folder and its bytes.
+pub type File = (String, Bytes);
+
+/// Every file of the run's checkpoint, each serialised when it is reached (so writing them
+/// one by one holds one network's bytes at a time).
+fn files(run: &Run, optimizer_state: bool) -> impl Iterator<Item = Result<File>> + '_ {
     let (curves, zmaps) = (run.curves_csv(), run.zmaps_csv());
     let meta = Meta {
         format_version: FORMAT_VERSION,
@@ -149,24 +154,53 @@ fn write(run: &Run, dir: &Path, optimizer_state: bool) -> Result<()> {
     let record_err = |what: &str, e: burn::store::RecordError| {
         Error::invalid(what.to_string(), format!("could not serialise: {e:?}"))
     };
-    for t in run.agent.all() {
-        let net = if optimizer_state {
-            t.net.clone()
-        } else {
-            t.net.clone().map(&mut ToHalf)
+    let nets = run.agent.all().flat_map(move |t| {
+        let net = move || {
+            let net = if optimizer_state {
+                t.net.clone()
+            } else {
+                t.net.clone().map(&mut ToHalf)
+            };
+            let bytes = net.into_record().into_bytes().map_err(|e| record_err(&t.name, e))?;
+            Ok((format!("nets/{}.bpk", t.name), bytes))
         };
-        let bytes = net.into_record().into_bytes().map_err(|e| record_err(&t.name, e))?;
-        write_atomic(&staged.join("nets").join(format!("{}.bpk", t.name)), &bytes)?;
-        if optimizer_state {
-            let opt = t.optim.into_bytes().map_err(|e| record_err(&t.name, e))?;
-            write_atomic(&staged.join("optim").join(format!("{}.bpk", t.name)), &opt)?;
-        }
-    }
-    write_atomic(&staged.join("map.toml"), run.map.source.as_bytes())?;
-    write_atomic(&staged.join("curves.csv"), curves.as_bytes())?;
-    write_atomic(&staged.join("zmaps.csv"), zmaps.as_bytes())?;
+        let optim = move || {
+            let bytes = t.optim.into_bytes().map_err(|e| record_err(&t.name, e))?;
+            Ok((format!("optim/{}.bpk", t.name), bytes))
+        };
+        let optim = optimizer_state.then_some(optim);
+        std::iter::once(net()).chain(optim.map(|f| f()))
+    });
     let json = serde_json::to_string_pretty(&meta).expect("meta serializes");
-    write_atomic(&staged.join("meta.json"), json.as_bytes())?;
+    let texts = [
+        ("map.toml", run.map.source.clone()),
+        ("curves.csv", curves),
+        ("zmaps.csv", zmaps),
+        ("meta.json", json),
+    ];
+    nets.chain(texts.map(|(name, text)| Ok((name.to_string(), Bytes::from_bytes_vec(text.into_bytes())))))
+}
+
+/// Writes `files` to a folder staged beside `dir`, then renames it into place (keeping the
+/// checkpoint it replaces as `checkpoint.prev`): `dir` or its previous is complete at every
+/// instant.
+pub fn write(files: impl IntoIterator<Item = Result<File>>, dir: &Path) -> Result<()> {
+    let staged = dir.with_file_name(format!(
+        ".{}.staged",
+        dir.file_name().and_then(|n| n.to_str()).unwrap_or("checkpoint")
+    ));
+    if staged.exists() {
+        std::fs::remove_dir_all(&staged).map_err(|e| Error::io(&staged, e))?;
+    }
+    create_dir(&staged)?;
+    for file in files {
+        let (name, bytes) = file?;
+        let path = staged.join(&name);
+        if let Some(folder) = path.parent().filter(|f| !f.is_dir()) {
+            create_dir(folder)?;
+        }
+        write_atomic(&path, &bytes)?;
+    }
     replace_dir(&staged, dir)
 }
 

@@ -28,6 +28,54 @@ pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
 }
 
+/// Writes each table into `out` atomically.
+fn write_tables(out: &Path, tables: Vec<(&'static str, String)>) -> Result<()> {
+    for (name, text) in tables {
+        write_atomic(&out.join(name), text.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Above this many bytes of checkpoint, a run saves in place rather than holding a second
+/// copy of its parameters and mean squares while a thread writes them.
+const BACKGROUND_SAVE_AT_MOST: usize = 256 << 20;
+
+/// The periodic saves of a run, each written on a thread of its own while training goes
+/// on: the run's thread serialises the tables and the checkpoint (a few ms), the thread
+/// writes them (files, fsyncs, renames and the previous checkpoint's removal: 20-75 ms a
+/// save on this project's machines, half of it waiting on the disk, measured: 7% of a map 2
+/// run). At most one save is in flight; every file is still written atomically, so a run
+/// killed at any moment resumes from the last complete checkpoint.
+#[derive(Default)]
+struct Writer(Option<std::thread::JoinHandle<Result<()>>>);
+
+impl Writer {
+    /// Saves `run` into `out` in the background, once the save in flight is done (its
+    /// failure, if any, is returned here).
+    fn start(&mut self, run: &Run, out: &Path) -> Result<()> {
+        self.finish()?;
+        if checkpoint::staged_size(run) > BACKGROUND_SAVE_AT_MOST {
+            return run.save(out);
+        }
+        let (tables, files) = (run.tables(), checkpoint::stage(run)?);
+        let out = out.to_path_buf();
+        self.0 = Some(std::thread::spawn(move || {
+            write_tables(&out, tables)?;
+            checkpoint::write(files.into_iter().map(Ok), &out.join("checkpoint"))
+        }));
+        Ok(())
+    }
+
+    /// Waits for the save in flight, if any, and returns how it went.
+    fn finish(&mut self) -> Result<()> {
+        match self.0.take().map(|save| save.join()) {
+            None => Ok(()),
+            Some(Ok(saved)) => saved,
+            Some(Err(panic)) => std::panic::resume_unwind(panic),
+        }
+    }
+}
+
 /// Stream ids of the run's generators, all seeded from the run's seed.
 const INIT_STREAM: u64 = 1;
 const ACTION_STREAM: u64 = 2;
@@ -282,11 +330,17 @@ impl Run {
 
     /// Writes curves, Z maps and a checkpoint to `out`, each atomically.
     pub fn save(&self, out: &Path) -> Result<()> {
-        write_atomic(&out.join("curves.csv"), self.curves_csv().as_bytes())?;
-        if self.config.method == Method::Z {
-            write_atomic(&out.join("zmaps.csv"), self.zmaps_csv().as_bytes())?;
-        }
+        write_tables(out, self.tables())?;
         checkpoint::save(self, &out.join("checkpoint"))
+    }
+
+    /// The run's tables as a save writes them beside its checkpoint.
+    fn tables(&self) -> Vec<(&'static str, String)> {
+        let mut tables = vec![("curves.csv", self.curves_csv())];
+        if self.config.method == Method::Z {
+            tables.push(("zmaps.csv", self.zmaps_csv()));
+        }
+        tables
     }
 
     /// Trains to the configured number of iterations, checkpointing into `out` every
@@ -309,10 +363,24 @@ impl Run {
         }
         let _lock = lock_folder(out)?;
         write_atomic(&out.join("config.toml"), self.config.to_toml().as_bytes())?;
+        let mut writer = Writer::default();
+        let trained = self.train_loop(out, on_iteration, &mut writer);
+        // The lock is held until the last save is on disk, whatever ended the loop.
+        let saved = writer.finish();
+        trained.and(saved)
+    }
+
+    fn train_loop(
+        &mut self,
+        out: &Path,
+        on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send),
+        writer: &mut Writer,
+    ) -> Result<()> {
         while !self.done() {
             let log = self.step()?;
             on_iteration(self, &log);
             if stop_requested() {
+                writer.finish()?;
                 self.save(out)?;
                 let d = out.display();
                 return Err(Error::Interrupted(format!(
@@ -321,9 +389,10 @@ impl Run {
                 )));
             }
             if self.iteration.is_multiple_of(self.config.checkpoint_every) && !self.done() {
-                self.save(out)?;
+                writer.start(self, out)?;
             }
         }
+        writer.finish()?;
         self.save(out)
     }
 
