@@ -91,23 +91,76 @@ pub struct Agent {
     /// Input rows of Z: free cells.
     cell_rows: Arc<OneHotRows>,
     n_tasks: usize,
+    index: RowIndex,
+}
+
+/// Where a task's state sits among π's and V's input rows, and which network is the task's:
+/// per-task networks on the free cells, or Baseline-2's compound ones on (task, cell) rows,
+/// task-major.
+#[derive(Clone, Copy, Debug)]
+pub struct RowIndex {
     n_cells: usize,
     compound: bool,
 }
 
+impl RowIndex {
+    /// Input row of (task, cell) for π and V.
+    pub fn row(self, task: usize, cell: usize) -> usize {
+        if self.compound {
+            task * self.n_cells + cell
+        } else {
+            cell
+        }
+    }
+
+    /// Index of task k's policy and value network.
+    pub fn net_of(self, task: usize) -> usize {
+        if self.compound { 0 } else { task }
+    }
+
+    /// The (task, cell) of input row `row` of π/V network `net`.
+    fn task_cell(self, net: usize, row: usize) -> (usize, usize) {
+        if self.compound {
+            (row / self.n_cells, row % self.n_cells)
+        } else {
+            (net, row)
+        }
+    }
+}
+
+/// The three kinds of networks, in checkpoint order ([`Agent::all`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Policy,
+    Value,
+    Z,
+}
+
 /// The networks at the iteration's parameters (spec §6 step 1): π_k(·|s) on every free cell
 /// for the rollouts ([`Agent::snapshot`]); then V_k(s) on the cells task k's episodes
-/// visited ([`Agent::evaluate_values`]) and raw Z_ij(share|s) on the cells its sharing
-/// decisions and samples need ([`Agent::evaluate_shares`]): evaluating V and Z only where
-/// the iteration reads them is the same math with fewer rows. Tables hold NaN at cells not
-/// evaluated. For per-row targets the outputs are kept, graph and all, so each network's
-/// loss is computed on these forward passes.
+/// visited and raw Z_ij(share|s) on the cells its sharing decisions and samples need
+/// ([`Agent::evaluate`]): evaluating V and Z only where the iteration reads them is the same
+/// math with fewer rows. Tables hold NaN at cells not evaluated. For per-row targets the
+/// outputs are kept, graph and all, so each network's loss is computed on these forward
+/// passes ([`Snapshot::take_kept`]).
 pub struct Snapshot {
     pub pi: Vec<Vec<[f32; N_ACTIONS]>>,
     pub v: Vec<Vec<f32>>,
     pub z_share: Vec<Vec<f32>>,
     layout: Layout,
-    kept: Kept,
+    /// Per [`Kind`]: each network's kept outputs (none for per-sample targets, whose losses
+    /// run their own forward pass per sample).
+    kept: [Vec<Evaluated>; 3],
+}
+
+impl Snapshot {
+    /// Moves out the kept outputs of the networks of `kind`, for their losses.
+    pub fn take_kept(&mut self, kind: Kind) -> Kept {
+        Kept {
+            kind,
+            outputs: std::mem::take(&mut self.kept[kind as usize]),
+        }
+    }
 }
 
 /// One network's outputs on some of its rows (ascending row indices), in the autodiff graph.
@@ -116,13 +169,27 @@ struct Evaluated {
     outputs: Tensor<2>,
 }
 
-/// Every network's kept outputs (empty for per-sample targets, whose losses run their own
-/// forward pass per sample).
-#[derive(Default)]
-struct Kept {
-    policy: Vec<Evaluated>,
-    value: Vec<Evaluated>,
-    z: Vec<Evaluated>,
+/// The kept outputs of one kind of network ([`Snapshot::take_kept`]).
+pub struct Kept {
+    kind: Kind,
+    outputs: Vec<Evaluated>,
+}
+
+/// One network's part of an update: its loss at the snapshot's parameters, and then its
+/// gradient.
+pub enum Pending {
+    /// The loss's value and the loss in the autodiff graph, its backward pass still to run.
+    Loss(f32, Box<Tensor<1>>),
+    /// The loss's value and its gradient with respect to every parameter.
+    Gradient(f32, GradientsParams),
+}
+
+impl Pending {
+    pub fn value(&self) -> f32 {
+        match self {
+            Pending::Loss(v, _) | Pending::Gradient(v, _) => *v,
+        }
+    }
 }
 
 /// The loss targets of every network for one iteration.
@@ -140,23 +207,30 @@ pub struct UpdateLosses {
     pub z: Vec<f32>,
 }
 
-/// Evaluates each network `nets[i]` on the rows `rows_of[i]` (ascending) of `all_rows`:
-/// through the MLP op for per-row targets, by the reference's dense product for per-sample
-/// ones. Returns the outputs there, softmax'd with `probs`, and what the update keeps of
-/// them. Fails on non-finite outputs, naming the network.
-fn evaluate_nets(
-    nets: &[Trained],
-    all_rows: &Arc<OneHotRows>,
-    rows_of: Vec<Vec<usize>>,
-    layout: Layout,
+/// One network's evaluation: its input rows (ascending) among all of its kind's, and whether
+/// its outputs are softmax'd.
+struct Evaluation<'a> {
+    trained: &'a Trained,
+    all_rows: &'a Arc<OneHotRows>,
+    rows: Vec<usize>,
     probs: bool,
-) -> Result<(Vec<Vec<f32>>, Vec<Evaluated>)> {
+}
+
+/// Evaluates every network on its rows: through the MLP op for per-row targets, by the
+/// reference's dense product for per-sample ones. Returns the outputs there (softmax'd where
+/// asked) and what the update keeps of them (nothing for per-sample targets). Fails on
+/// non-finite outputs, naming the network.
+fn evaluate_nets(jobs: Vec<Evaluation>, layout: Layout) -> Result<Vec<(Vec<f32>, Option<Evaluated>)>> {
     // The networks are independent: evaluated side by side on the run's threads, each by
     // the same arithmetic as alone.
-    let evaluated: Vec<Result<(Vec<f32>, Evaluated)>> = nets
-        .par_iter()
-        .zip(rows_of)
-        .map(|(trained, rows)| {
+    jobs.into_par_iter()
+        .map(|job| {
+            let Evaluation {
+                trained,
+                all_rows,
+                rows,
+                probs,
+            } = job;
             let input = if rows.len() == all_rows.len() {
                 all_rows.clone()
             } else {
@@ -178,19 +252,101 @@ fn evaluate_nets(
                     trained.name
                 )));
             }
-            Ok((values, Evaluated { rows, outputs }))
+            let kept = (layout == Layout::PerRow).then_some(Evaluated { rows, outputs });
+            Ok((values, kept))
         })
-        .collect();
-    let mut out = Vec::with_capacity(nets.len());
-    let mut kept = Vec::new();
-    for e in evaluated {
-        let (values, evaluated) = e?;
-        out.push(values);
-        if layout == Layout::PerRow {
-            kept.push(evaluated);
+        .collect::<Vec<_>>()
+        .into_iter()
+        .collect()
+}
+
+/// The networks of one [`Kind`], their input rows and their loss ([`Agent::groups`]).
+pub struct Group<'a> {
+    kind: Kind,
+    nets: &'a mut [Trained],
+    rows: &'a Arc<OneHotRows>,
+    loss: Loss,
+}
+
+impl Group<'_> {
+    /// Each network's loss on its `targets` at the snapshot's parameters (None where the
+    /// batch is empty; spec §6 step 5), on the outputs `kept` of the same snapshot, side by
+    /// side on the run's threads. Fails on the first non-finite loss in network order,
+    /// naming the network.
+    pub fn losses(&self, kept: Kept, targets: &[Targets]) -> Result<Vec<Option<Pending>>> {
+        assert_eq!(kept.kind, self.kind, "outputs kept of another kind of network");
+        // A network without kept outputs (per-sample targets) runs its own forward pass.
+        let kept = kept
+            .outputs
+            .into_iter()
+            .map(Some)
+            .chain(std::iter::repeat_with(|| None));
+        let jobs: Vec<_> = self.nets.iter().zip(targets).zip(kept).collect();
+        jobs.into_par_iter()
+            .with_max_len(1)
+            .map(|((trained, t), kept)| {
+                let loss = trained.loss(t, self.rows, kept, self.loss)?;
+                Ok(loss.map(|(value, loss)| Pending::Loss(value, Box::new(loss))))
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .collect()
+    }
+
+    /// Each loss's gradient by Burn's autodiff (`backward()`), without stepping.
+    pub fn backward(&self, losses: Vec<Option<Pending>>) -> Vec<Option<Pending>> {
+        let jobs: Vec<_> = self.nets.iter().zip(losses).collect();
+        jobs.into_par_iter()
+            .with_max_len(1)
+            .map(|(trained, pending)| {
+                pending.map(|pending| {
+                    let value = pending.value();
+                    Pending::Gradient(value, pending.into_gradients(trained))
+                })
+            })
+            .collect()
+    }
+}
+
+impl Pending {
+    fn into_gradients(self, trained: &Trained) -> GradientsParams {
+        match self {
+            Pending::Loss(_, loss) => trained.gradients(*loss),
+            Pending::Gradient(_, grads) => grads,
         }
     }
-    Ok((out, kept))
+}
+
+/// One RMSProp step per network of each group with a non-empty batch (spec §6 step 5;
+/// §9.4b: an empty batch skips its network), from its pending loss (checked finite before,
+/// so a fault fails the update before any network has stepped): `loss.backward()` where it
+/// has not run yet, the network's `GradientsParams`, the optimizer's step. Returns each
+/// network's loss (NaN where skipped), per group.
+pub fn step<const G: usize>(groups: [(&mut Group, Vec<Option<Pending>>); G]) -> [Vec<f32>; G] {
+    let counts = groups.each_ref().map(|(g, _)| g.nets.len());
+    let nets: Vec<(&mut Trained, Option<Pending>)> = groups
+        .into_iter()
+        .flat_map(|(group, pending)| group.nets.iter_mut().zip(pending))
+        .collect();
+    // Side by side on the run's threads, a network at a time from one queue: the networks
+    // share nothing, so each comes out as it would alone.
+    let mut values: Vec<f32> = nets
+        .into_par_iter()
+        .with_max_len(1)
+        .map(|(trained, pending)| match pending {
+            None => f32::NAN,
+            Some(pending) => {
+                let value = pending.value();
+                let grads = pending.into_gradients(trained);
+                trained.step(grads);
+                value
+            }
+        })
+        .collect();
+    counts.map(|n| {
+        let rest = values.split_off(n);
+        std::mem::replace(&mut values, rest)
+    })
 }
 
 /// About how many bytes an agent's networks need while training on `map`: per network its
@@ -283,23 +439,26 @@ impl Agent {
             task_rows: Arc::new(task_rows),
             cell_rows: Arc::new(cell_rows),
             n_tasks: n,
-            n_cells: map.cells.len(),
-            compound,
+            index: RowIndex {
+                n_cells: map.cells.len(),
+                compound,
+            },
         }
+    }
+
+    /// Where each task's states sit among π's and V's input rows.
+    pub fn index(&self) -> RowIndex {
+        self.index
     }
 
     /// Input row of (task, cell) for π and V.
     pub fn row(&self, task: usize, cell: usize) -> usize {
-        if self.compound {
-            task * self.n_cells + cell
-        } else {
-            cell
-        }
+        self.index.row(task, cell)
     }
 
     /// Index of task k's policy and value network.
     pub fn net_of(&self, task: usize) -> usize {
-        if self.compound { 0 } else { task }
+        self.index.net_of(task)
     }
 
     pub fn n_task_rows(&self) -> usize {
@@ -307,14 +466,22 @@ impl Agent {
     }
 
     /// π_k on every free cell (spec §6 step 1: the rollouts may go anywhere). V and Z come
-    /// after the rollouts, where they are read ([`Agent::evaluate_values`],
-    /// [`Agent::evaluate_shares`]).
+    /// after the rollouts, where they are read ([`Agent::evaluate`]).
     /// For per-sample targets (`layout`, the reference) the networks are evaluated by the
     /// dense product and nothing is kept.
     pub fn snapshot(&self, layout: Layout) -> Result<Snapshot> {
-        let every_row = vec![(0..self.task_rows.len()).collect(); self.policies.len()];
-        let (probs, policy) = evaluate_nets(&self.policies, &self.task_rows, every_row, layout, true)?;
-        let (f, n) = (self.n_cells, self.n_tasks);
+        let jobs = self
+            .policies
+            .iter()
+            .map(|trained| Evaluation {
+                trained,
+                all_rows: &self.task_rows,
+                rows: (0..self.task_rows.len()).collect(),
+                probs: true,
+            })
+            .collect();
+        let (probs, policy): (Vec<_>, Vec<_>) = evaluate_nets(jobs, layout)?.into_iter().unzip();
+        let (f, n) = (self.index.n_cells, self.n_tasks);
         let mut pi = vec![vec![[0.0; N_ACTIONS]; f]; n];
         for (k, pi_k) in pi.iter_mut().enumerate() {
             for (c, p) in pi_k.iter_mut().enumerate() {
@@ -327,55 +494,57 @@ impl Agent {
             v: vec![vec![f32::NAN; f]; n],
             z_share: vec![vec![f32::NAN; f]; self.z.len()],
             layout,
-            kept: Kept {
-                policy,
-                ..Kept::default()
-            },
+            kept: [policy.into_iter().flatten().collect(), Vec::new(), Vec::new()],
         })
     }
 
-    /// V_k at the snapshot's parameters on the cells `cells[k]` of each task k (its
-    /// episodes' states: the returns and advantages of spec §6 step 3 read V there only).
-    pub fn evaluate_values(&self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
-        let mut rows_of = vec![Vec::new(); self.values.len()];
-        for (k, cells) in cells.iter().enumerate() {
-            rows_of[self.net_of(k)].extend(cells.iter().map(|&c| self.row(k, c)));
+    /// V_k at the snapshot's parameters on the cells `value_cells[k]` of each task k (its
+    /// episodes' states: the returns and advantages of spec §6 step 3 read V there only),
+    /// and raw Z_ij(share|s) on the cells `share_cells[p]` of each pair p (in [`pairs`] order;
+    /// [`crate::sharing::z::z_cells`] says where an iteration reads them; none without Z).
+    /// Both read the same snapshot, so all of these networks are evaluated side by side.
+    pub fn evaluate(
+        &self,
+        snapshot: &mut Snapshot,
+        value_cells: &[Vec<usize>],
+        share_cells: &[Vec<usize>],
+    ) -> Result<()> {
+        let mut value_rows = vec![Vec::new(); self.values.len()];
+        for (k, cells) in value_cells.iter().enumerate() {
+            value_rows[self.net_of(k)].extend(cells.iter().map(|&c| self.row(k, c)));
         }
-        for rows in &mut rows_of {
+        for rows in &mut value_rows {
             rows.sort_unstable();
             rows.dedup();
         }
-        let (out, kept) = evaluate_nets(&self.values, &self.task_rows, rows_of.clone(), snapshot.layout, false)?;
-        for (net, (values, rows)) in out.iter().zip(&rows_of).enumerate() {
-            for (&row, &v) in rows.iter().zip(values) {
-                let (task, cell) = self.task_cell(net, row);
+        let values = self.values.iter().zip(&value_rows).map(|(trained, rows)| Evaluation {
+            trained,
+            all_rows: &self.task_rows,
+            rows: rows.clone(),
+            probs: false,
+        });
+        let shares = self.z.iter().zip(share_cells).map(|(trained, cells)| Evaluation {
+            trained,
+            all_rows: &self.cell_rows,
+            rows: cells.clone(),
+            probs: true,
+        });
+        let mut out = evaluate_nets(values.chain(shares).collect(), snapshot.layout)?;
+        let shares = out.split_off(self.values.len());
+        for (net, ((v, kept), rows)) in out.into_iter().zip(&value_rows).enumerate() {
+            for (&row, v) in rows.iter().zip(v) {
+                let (task, cell) = self.index.task_cell(net, row);
                 snapshot.v[task][cell] = v;
             }
+            snapshot.kept[Kind::Value as usize].extend(kept);
         }
-        snapshot.kept.value = kept;
-        Ok(())
-    }
-
-    /// Raw Z_ij(share|s) at the snapshot's parameters on the cells `cells[p]` of each pair p
-    /// (in [`pairs`] order; [`crate::sharing::z::z_cells`] says where an iteration reads them).
-    pub fn evaluate_shares(&self, snapshot: &mut Snapshot, cells: &[Vec<usize>]) -> Result<()> {
-        let (out, kept) = evaluate_nets(&self.z, &self.cell_rows, cells.to_vec(), snapshot.layout, true)?;
-        for ((table, probs), cells) in snapshot.z_share.iter_mut().zip(&out).zip(cells) {
+        for ((table, (probs, kept)), cells) in snapshot.z_share.iter_mut().zip(shares).zip(share_cells) {
             for (&cell, p) in cells.iter().zip(probs.chunks_exact(2)) {
                 table[cell] = p[SHARE];
             }
+            snapshot.kept[Kind::Z as usize].extend(kept);
         }
-        snapshot.kept.z = kept;
         Ok(())
-    }
-
-    /// The (task, cell) of input row `row` of π/V network `net`.
-    fn task_cell(&self, net: usize, row: usize) -> (usize, usize) {
-        if self.compound {
-            (row / self.n_cells, row % self.n_cells)
-        } else {
-            (net, row)
-        }
     }
 
     /// Fresh, empty targets for every network.
@@ -388,87 +557,23 @@ impl Agent {
                 .map(|_| Targets::new(layout, rows, N_ACTIONS))
                 .collect(),
             value: self.values.iter().map(|_| Targets::new(layout, rows, 3)).collect(),
-            z: self.z.iter().map(|_| Targets::new(layout, self.n_cells, 2)).collect(),
+            z: self
+                .z
+                .iter()
+                .map(|_| Targets::new(layout, self.index.n_cells, 2))
+                .collect(),
         }
     }
 
-    /// Every network's loss at the snapshot's parameters, in [`Agent::all`] order (None
-    /// where the batch is empty). Fails on the first non-finite loss, naming the network.
-    fn losses(&self, snapshot: Snapshot, targets: &AgentTargets) -> Result<Vec<Option<(f32, Tensor<1>)>>> {
-        let n_nets = targets.policy.len() + targets.value.len() + targets.z.len();
-        let Kept { policy, value, z } = snapshot.kept;
-        let groups = [
-            (
-                &self.policies,
-                &targets.policy,
-                &self.task_rows,
-                weighted_nll as Loss,
-                policy,
-            ),
-            (&self.values, &targets.value, &self.task_rows, squared_error, value),
-            (&self.z, &targets.z, &self.cell_rows, weighted_nll, z),
-        ];
-        let mut jobs = Vec::with_capacity(n_nets);
-        for (nets, targets, rows, loss, kept) in groups {
-            // A network without kept outputs (per-sample targets) runs its own forward pass.
-            let mut kept = kept.into_iter().map(Some).chain(std::iter::repeat_with(|| None));
-            for (trained, t) in nets.iter().zip(targets) {
-                jobs.push((trained, t, rows, kept.next().flatten(), loss));
-            }
-        }
-        // Side by side on the run's threads, like the networks' evaluations; the first
-        // failure in network order is the one reported.
-        jobs.into_par_iter()
-            .map(|(trained, t, rows, kept, loss)| trained.loss(t, rows, kept, loss))
-            .collect::<Vec<_>>()
-            .into_iter()
-            .collect()
-    }
-
-    /// Every network's loss at the snapshot's parameters and its gradient by `backward()`,
-    /// in [`Agent::all`] order (None where the batch is empty), without stepping. Fails on a
-    /// non-finite loss, naming the network.
-    pub fn gradients(&self, snapshot: Snapshot, targets: &AgentTargets) -> Result<Vec<Option<(f32, GradientsParams)>>> {
-        let losses = self.losses(snapshot, targets)?;
-        Ok(self
-            .all()
-            .zip(losses)
-            .map(|(trained, loss)| loss.map(|(value, loss)| (value, trained.gradients(loss))))
-            .collect())
-    }
-
-    /// One RMSProp step per network with a non-empty batch (spec §6 step 5; §9.4b: an empty
-    /// batch skips its network): `loss.backward()`, the network's `GradientsParams`, the
-    /// optimizer's step. Every loss is computed and checked first, so a non-finite one fails
-    /// the update, naming the network, before any network has stepped; then each network's
-    /// backward pass and step run back to back, so one network's gradients are alive at a
-    /// time.
-    pub fn update(&mut self, snapshot: Snapshot, targets: &AgentTargets) -> Result<UpdateLosses> {
-        let losses = self.losses(snapshot, targets)?;
-        let mut report = UpdateLosses::default();
-        let (np, nv) = (targets.policy.len(), targets.value.len());
-        // Each network's backward pass and step, side by side on the run's threads: the
-        // networks share nothing, so each comes out as it would alone.
-        let nets: Vec<(&mut Trained, _)> = self.all_mut().zip(losses).collect();
-        let values: Vec<f32> = nets
-            .into_par_iter()
-            .map(|(trained, loss)| match loss {
-                Some((value, loss)) => {
-                    let grads = trained.gradients(loss);
-                    trained.step(grads);
-                    value
-                }
-                None => f32::NAN,
-            })
-            .collect();
-        for (idx, value) in values.into_iter().enumerate() {
-            match idx {
-                i if i < np => report.policy.push(value),
-                i if i < np + nv => report.value.push(value),
-                _ => report.z.push(value),
-            }
-        }
-        Ok(report)
+    /// The networks of each kind (in [`Kind`] order) with their input rows and loss,
+    /// borrowed apart, so that the kinds can be updated side by side.
+    pub fn groups(&mut self) -> [Group<'_>; 3] {
+        [
+            (Kind::Policy, &mut self.policies, &self.task_rows, weighted_nll as Loss),
+            (Kind::Value, &mut self.values, &self.task_rows, squared_error),
+            (Kind::Z, &mut self.z, &self.cell_rows, weighted_nll),
+        ]
+        .map(|(kind, nets, rows, loss)| Group { kind, nets, rows, loss })
     }
 
     /// Every network, in checkpoint order.

@@ -6,12 +6,13 @@ use std::time::Instant;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, AgentTargets, UpdateLosses};
+use crate::agent::{Agent, AgentTargets, Kind, UpdateLosses, step};
 use crate::env::{DistanceField, Map, Oracle, Rules, StartSchedule};
 use crate::error::{Error, Result};
-use crate::losses::Layout;
+use crate::losses::{Layout, Targets};
 use crate::rollout::{
-    ActionStats, Episode, EpisodeStats, Sample, returns_and_advantages, run_episode, sample_action, visited_cells,
+    ActionStats, Episode, EpisodeStats, Sample, acted_cells, returns_and_advantages, run_episode, sample_action,
+    visited_cells,
 };
 use crate::sharing::z::{ZAdvantage, ZShare, z_cells, z_samples};
 use crate::sharing::{SharedBatches, Variant, build_batches};
@@ -87,10 +88,14 @@ pub struct TaskLog {
 /// Wall time of the parts of an iteration, in seconds.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Timing {
+    /// π's, V's and Z's evaluations at the snapshot.
     pub snapshot: f64,
+    /// The episodes, returns and advantages.
     pub rollouts: f64,
-    pub loss: f64,
+    /// The losses, backward passes and steps of every network, with the method's batches.
     pub update: f64,
+    /// Of the update, the method's batches and Z's samples (beside V's backward passes).
+    pub batches: f64,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -110,7 +115,7 @@ pub struct Streams<'a, R: Rng> {
 }
 
 /// Runs iteration `iteration` (1-based) of `method` and updates `agent`.
-pub fn iterate<R: Rng>(
+pub fn iterate<R: Rng + Send>(
     method: Method,
     agent: &mut Agent,
     world: &World,
@@ -152,9 +157,18 @@ pub fn iterate<R: Rng>(
         .collect();
     lap(&mut timing.rollouts);
 
-    // Step 3: V where the episodes went, then R_t and A_t.
+    // Step 3: V where the episodes went and Z where the sharing reads it (they need only the
+    // episodes' cells), then R_t and A_t.
     let visited: Vec<Vec<usize>> = episodes.iter().map(|eps| visited_cells(eps, n_cells)).collect();
-    agent.evaluate_values(&mut snapshot, &visited).map_err(at_iteration)?;
+    let share_cells = if method == Method::Z {
+        let acted: Vec<Vec<bool>> = episodes.iter().map(|eps| acted_cells(eps, n_cells)).collect();
+        z_cells(&acted, params.variant, zmap)
+    } else {
+        Vec::new()
+    };
+    agent
+        .evaluate(&mut snapshot, &visited, &share_cells)
+        .map_err(at_iteration)?;
     lap(&mut timing.snapshot);
     let mut samples: Vec<Vec<Sample>> = vec![Vec::new(); n];
     let mut tasks = Vec::with_capacity(n);
@@ -175,9 +189,6 @@ pub fn iterate<R: Rng>(
             ..Default::default()
         });
     }
-    lap(&mut timing.rollouts);
-
-    // Step 4/5: the method's batches.
     let mut targets: AgentTargets = agent.targets(params.layout);
     for (k, task_samples) in samples.iter().enumerate() {
         let net = agent.net_of(k);
@@ -185,65 +196,73 @@ pub fn iterate<R: Rng>(
             targets.value[net].push_return(agent.row(k, s.cell), s.ret);
         }
     }
-    let sharing = match method {
-        Method::Independent | Method::Compound => None,
-        Method::Oracle | Method::Z => Some(ActionStats::new(n_cells, &samples)),
-    };
-    match (method, &sharing) {
-        (Method::Oracle, Some(stats)) => {
-            let oracle = world.oracle.expect("oracle runs are built with an oracle");
-            let b = build_batches(
-                &samples,
-                &snapshot.pi,
-                oracle,
-                stats,
-                params.variant,
-                params.clip,
-                rng.shares,
-            );
-            fill_shared(&mut targets, &mut tasks, b);
-        }
-        (Method::Z, Some(stats)) => {
-            lap(&mut timing.loss);
-            let cells = z_cells(stats, n_cells, n, params.variant, zmap);
-            agent.evaluate_shares(&mut snapshot, &cells).map_err(at_iteration)?;
-            lap(&mut timing.snapshot);
-            let zshare = ZShare::new(n, &snapshot.z_share, params.z_c);
-            let b = build_batches(
-                &samples,
-                &snapshot.pi,
-                &zshare,
-                stats,
-                params.variant,
-                params.clip,
-                rng.shares,
-            );
-            fill_shared(&mut targets, &mut tasks, b);
-            // Eqs. (6)-(10): Z's samples from this batch.
-            for (p, zs) in z_samples(stats, n_cells, n, params.z_advantage, params.p_z)
-                .into_iter()
-                .enumerate()
-            {
-                for s in zs {
-                    targets.z[p].push_class(s.cell, s.label, s.weight);
+    lap(&mut timing.rollouts);
+
+    // Step 4/5: the method's batches, then one update per network. V's targets are complete
+    // after the returns: its losses are checked first and its backward passes run beside the
+    // batches; π's and Z's losses follow the batches, and so, once they are checked, do
+    // their backward passes and steps. Every loss is known finite before any network steps.
+    let (policy_kept, value_kept, z_kept) = (
+        snapshot.take_kept(Kind::Policy),
+        snapshot.take_kept(Kind::Value),
+        snapshot.take_kept(Kind::Z),
+    );
+    let index = agent.index();
+    let [mut policy_nets, mut value_nets, mut z_nets] = agent.groups();
+    let value_losses = value_nets.losses(value_kept, &targets.value).map_err(at_iteration)?;
+    let (value_gradients, stepped) = rayon::join(
+        || value_nets.backward(value_losses),
+        || -> Result<(f64, [Vec<f32>; 2])> {
+            let started = Instant::now();
+            let (policy, z) = (&mut targets.policy, &mut targets.z);
+            match method {
+                Method::Independent | Method::Compound => {
+                    // Baselines: every own sample with T = A.
+                    for (k, task_samples) in samples.iter().enumerate() {
+                        let net = index.net_of(k);
+                        for s in task_samples {
+                            policy[net].push_class(index.row(k, s.cell), s.action, s.adv);
+                        }
+                        tasks[k].policy_batch = task_samples.len();
+                    }
+                }
+                Method::Oracle | Method::Z => {
+                    let stats = ActionStats::new(n_cells, &samples);
+                    let (pi, clip) = (&snapshot.pi, params.clip);
+                    let b = match world.oracle.filter(|_| method == Method::Oracle) {
+                        Some(oracle) => build_batches(&samples, pi, oracle, &stats, params.variant, clip, rng.shares),
+                        None => {
+                            let zshare = ZShare::new(n, &snapshot.z_share, params.z_c);
+                            build_batches(&samples, pi, &zshare, &stats, params.variant, clip, rng.shares)
+                        }
+                    };
+                    fill_shared(policy, &mut tasks, b);
+                    if method == Method::Z {
+                        // Eqs. (6)-(10): Z's samples from this batch.
+                        let pairs = z_samples(&stats, n_cells, n, params.z_advantage, params.p_z);
+                        for (targets, zs) in z.iter_mut().zip(pairs) {
+                            for s in zs {
+                                targets.push_class(s.cell, s.label, s.weight);
+                            }
+                        }
+                    }
                 }
             }
-        }
-        _ => {
-            // Baselines: every own sample with T = A.
-            for (k, task_samples) in samples.iter().enumerate() {
-                let net = agent.net_of(k);
-                for s in task_samples {
-                    targets.policy[net].push_class(agent.row(k, s.cell), s.action, s.adv);
-                }
-                tasks[k].policy_batch = task_samples.len();
-            }
-        }
-    }
-    lap(&mut timing.loss);
-    let z_share = if zmap { snapshot.z_share.clone() } else { Vec::new() };
-    let losses = agent.update(snapshot, &targets).map_err(at_iteration)?;
+            let batches = started.elapsed().as_secs_f64();
+            let policy_losses = policy_nets.losses(policy_kept, policy)?;
+            let z_losses = z_nets.losses(z_kept, z)?;
+            Ok((
+                batches,
+                step([(&mut policy_nets, policy_losses), (&mut z_nets, z_losses)]),
+            ))
+        },
+    );
+    let (batches, [policy, z]) = stepped.map_err(at_iteration)?;
+    timing.batches = batches;
+    let [value] = step([(&mut value_nets, value_gradients)]);
+    let losses = UpdateLosses { policy, value, z };
     lap(&mut timing.update);
+    let z_share = if zmap { snapshot.z_share } else { Vec::new() };
     Ok(IterationLog {
         tasks,
         losses,
@@ -252,10 +271,10 @@ pub fn iterate<R: Rng>(
     })
 }
 
-fn fill_shared(targets: &mut AgentTargets, tasks: &mut [TaskLog], b: SharedBatches) {
+fn fill_shared(policy: &mut [Targets], tasks: &mut [TaskLog], b: SharedBatches) {
     for (i, entries) in b.entries.iter().enumerate() {
         for e in entries {
-            targets.policy[i].push_class(e.cell, e.action, e.weight);
+            policy[i].push_class(e.cell, e.action, e.weight);
         }
         tasks[i].policy_batch = entries.len();
         tasks[i].shared_in = b.shared_in[i];

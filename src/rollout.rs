@@ -79,13 +79,29 @@ pub fn run_episode(
 /// The cells `episodes` were in, ascending (their states, the last ones included: a
 /// truncated episode's return bootstraps from V there).
 pub fn visited_cells(episodes: &[Episode], n_cells: usize) -> Vec<usize> {
+    let seen = cell_mask(episodes, n_cells, true);
+    (0..n_cells).filter(|&c| seen[c]).collect()
+}
+
+/// Whether `episodes` took an action at each cell (their states but the last): the cells
+/// where the batch has a sample, as [`ActionStats::visited`] says once the samples exist.
+pub fn acted_cells(episodes: &[Episode], n_cells: usize) -> Vec<bool> {
+    cell_mask(episodes, n_cells, false)
+}
+
+fn cell_mask(episodes: &[Episode], n_cells: usize, last_state: bool) -> Vec<bool> {
     let mut seen = vec![false; n_cells];
     for ep in episodes {
-        for &c in &ep.states {
+        let states = if last_state {
+            &ep.states[..]
+        } else {
+            &ep.states[..ep.len()]
+        };
+        for &c in states {
             seen[c] = true;
         }
     }
-    (0..n_cells).filter(|&c| seen[c]).collect()
+    seen
 }
 
 /// Value targets R_t and GAE advantages A_t of one episode (spec §6 step 3):

@@ -108,8 +108,8 @@ impl Samples {
             timing: Timing {
                 snapshot: med(|t| t.snapshot),
                 rollouts: med(|t| t.rollouts),
-                loss: med(|t| t.loss),
                 update: med(|t| t.update),
+                batches: med(|t| t.batches),
             },
             total_ms: median(self.totals_ms.clone()),
             steps_per_s: self.steps as f64 / self.secs,
@@ -236,7 +236,7 @@ pub fn run(
     mut progress: impl FnMut(&str),
 ) -> Result<String> {
     let mut s = String::from(
-        "| case | ms/it | snapshot | rollouts | loss | update | env steps/s | peak MB | reference ms/it | reference / ms/it | floor GFLOP/it | floor ms at peak | floor / ms/it |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | ms/it | snapshot | rollouts | update | of it batches | env steps/s | peak MB | reference ms/it | reference / ms/it | floor GFLOP/it | floor ms at peak | floor / ms/it |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     // The floor's time is the product's peak on every thread the run's networks share.
     let threads = rayon::current_num_threads();
@@ -261,8 +261,8 @@ pub fn run(
             training.total_ms,
             t.snapshot,
             t.rollouts,
-            t.loss,
             t.update,
+            t.batches,
             training.steps_per_s,
             floor / 1e9,
             100.0 * floor_ms / training.total_ms

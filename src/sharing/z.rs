@@ -64,27 +64,23 @@ impl ZShare {
     }
 }
 
-/// The cells at which an iteration reads each pair's Z_ij (in [`pairs`] order), ascending:
-/// its samples (eqs. 6-10) lie where task i or j took an action, and so do the share
-/// decisions for them and, under c09, the mixture weights W_i (eq. 4 sums over the tasks that
-/// took the action at s); under HEAD the mixture at a state any task visited weighs every
-/// pair. With `every_cell` (iterations that record Z maps), all free cells.
-pub fn z_cells(
-    stats: &ActionStats,
-    n_cells: usize,
-    n_tasks: usize,
-    variant: Variant,
-    every_cell: bool,
-) -> Vec<Vec<usize>> {
-    let any_task = |c| (0..n_tasks).any(|k| stats.visited(c, k));
-    pairs(n_tasks)
+/// The cells at which an iteration reads each pair's Z_ij (in [`pairs`] order), ascending,
+/// from `acted[k][c]`: whether task k took an action at cell c in this batch. Its samples
+/// (eqs. 6-10) lie where task i or j took an action, and so do the share decisions for them
+/// and, under c09, the mixture weights W_i (eq. 4 sums over the tasks that took the action
+/// at s); under HEAD the mixture at a state any task visited weighs every pair. With
+/// `every_cell` (iterations that record Z maps), all free cells.
+pub fn z_cells(acted: &[Vec<bool>], variant: Variant, every_cell: bool) -> Vec<Vec<usize>> {
+    let n_cells = acted.first().map_or(0, Vec::len);
+    let any_task = |c: usize| acted.iter().any(|task| task[c]);
+    pairs(acted.len())
         .into_iter()
         .map(|(i, j)| {
             (0..n_cells)
                 .filter(|&c| {
                     every_cell
                         || match variant {
-                            Variant::C09 => stats.visited(c, i) || stats.visited(c, j),
+                            Variant::C09 => acted[i][c] || acted[j][c],
                             Variant::Head => any_task(c),
                         }
                 })

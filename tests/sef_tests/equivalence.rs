@@ -9,7 +9,7 @@ use burn::tensor::{DType, Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use sef::agent::{Agent, AgentTargets};
+use sef::agent::{Agent, AgentTargets, Kind, Pending};
 use sef::losses::Layout;
 use sef::nets::ops::{self, stock};
 use sef::nets::{Mlp, MlpConfig, OneHotRows};
@@ -108,10 +108,9 @@ fn training_equals_reference(backend: Backend) {
         let z_cells = vec![(0..n_cells / 2).collect::<Vec<usize>>(); agent.z.len()];
         // Each computation's tables (π everywhere, V and Z(share) where evaluated) and
         // gradients.
-        let gradients = |layout: Layout, targets: &AgentTargets| {
+        let mut gradients = |layout: Layout, targets: &AgentTargets| {
             let mut snapshot = agent.snapshot(layout).unwrap();
-            agent.evaluate_values(&mut snapshot, &value_cells).unwrap();
-            agent.evaluate_shares(&mut snapshot, &z_cells).unwrap();
+            agent.evaluate(&mut snapshot, &value_cells, &z_cells).unwrap();
             let v = value_cells
                 .iter()
                 .enumerate()
@@ -128,14 +127,27 @@ fn training_equals_reference(backend: Backend) {
                 tables.iter().all(|x| x.is_finite()),
                 "{method} {layout:?}: tables evaluated"
             );
-            (tables, agent.gradients(snapshot, targets).unwrap())
+            let kinds = [
+                (Kind::Policy, &targets.policy),
+                (Kind::Value, &targets.value),
+                (Kind::Z, &targets.z),
+            ];
+            let gradients: Vec<Option<Pending>> = agent
+                .groups()
+                .iter()
+                .zip(kinds)
+                .flat_map(|(nets, (kind, t))| nets.backward(nets.losses(snapshot.take_kept(kind), t).unwrap()))
+                .collect();
+            (tables, gradients)
         };
         let (reference_tables, reference) = gradients(Layout::PerSample, &reference_targets);
         let (tables, training) = gradients(Layout::PerRow, &training_targets);
         assert_same_gradient(&tables, &reference_tables, 1e-5, &format!("{method} snapshot tables"));
         for (trained, (t, r)) in agent.all().zip(training.iter().zip(&reference)) {
             let name = &trained.name;
-            let ((tv, tg), (rv, rg)) = (t.as_ref().unwrap(), r.as_ref().unwrap());
+            let (Some(Pending::Gradient(tv, tg)), Some(Pending::Gradient(rv, rg))) = (t, r) else {
+                panic!("{method} {name}: no gradient");
+            };
             assert!(close(*tv, *rv, 1e-5), "{method} {name}: loss {tv} vs {rv}");
             for (gt, gr) in grads_of(&trained.net, tg).iter().zip(grads_of(&trained.net, rg)) {
                 assert_same_gradient(gt, &gr, 1e-5, &format!("{method} {name}"));

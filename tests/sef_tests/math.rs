@@ -13,7 +13,7 @@ use sef::env::Oracle;
 use sef::losses::{Layout, Targets, weighted_nll};
 use sef::nets::{MlpConfig, OneHotRows};
 use sef::optim::Tf1RmsProp;
-use sef::rollout::{ActionStats, Episode, Sample, returns_and_advantages, visited_cells};
+use sef::rollout::{ActionStats, Episode, Sample, acted_cells, returns_and_advantages, visited_cells};
 use sef::sharing::z::{NON_SHARE, SHARE, ZAdvantage, ZSample, ZShare, pairs, z_cells, z_samples};
 use sef::sharing::{ShareDecisions, Variant, build_batches, keeps_gradient, mixture};
 
@@ -192,9 +192,12 @@ fn z_and_v_are_evaluated_wherever_an_iteration_reads_them() {
             })
             .collect();
         let stats = ActionStats::new(n_cells, &samples);
+        let acted: Vec<Vec<bool>> = (0..n_tasks)
+            .map(|k| (0..n_cells).map(|c| stats.visited(c, k)).collect())
+            .collect();
         let pi = vec![vec![[0.125f32; 8]; n_cells]; n_tasks];
         for variant in [Variant::C09, Variant::Head] {
-            let cells = z_cells(&stats, n_cells, n_tasks, variant, false);
+            let cells = z_cells(&acted, variant, false);
             let mut table = vec![vec![f32::NAN; n_cells]; cells.len()];
             for (t, cells) in table.iter_mut().zip(&cells) {
                 for &c in cells {
@@ -223,11 +226,7 @@ fn z_and_v_are_evaluated_wherever_an_iteration_reads_them() {
                     .collect();
                 assert_eq!(cells, &want, "round {round} {variant:?}");
             }
-            assert!(
-                z_cells(&stats, n_cells, n_tasks, variant, true)
-                    .iter()
-                    .all(|c| c.len() == n_cells)
-            );
+            assert!(z_cells(&acted, variant, true).iter().all(|c| c.len() == n_cells));
         }
     }
     // A read where Z was not evaluated is caught, not taken as "never share".
@@ -235,13 +234,26 @@ fn z_and_v_are_evaluated_wherever_an_iteration_reads_them() {
     assert!(close(z.p_share(0, 0, 1), 0.6, 1e-6));
     assert!(std::panic::catch_unwind(|| z.p_share(1, 1, 0)).is_err());
     // V is read on every state of the episodes, the last one (a truncated episode's bootstrap)
-    // included.
+    // included; Z where an action was taken (known from the episodes before their samples
+    // exist, and the same cells as the samples' statistics say).
     let ep = Episode {
         states: vec![4, 2, 4, 1],
         actions: vec![0, 1, 2],
         rewards: vec![0.0; 3],
         terminated: false,
     };
+    let samples: Vec<Sample> = (0..ep.len())
+        .map(|t| Sample {
+            cell: ep.states[t],
+            action: ep.actions[t],
+            ret: 0.0,
+            adv: 0.5,
+        })
+        .collect();
+    let stats = ActionStats::new(6, &[samples]);
+    let acted = acted_cells(std::slice::from_ref(&ep), 6);
+    assert_eq!(acted, [false, false, true, false, true, false]);
+    assert!((0..6).all(|c| acted[c] == stats.visited(c, 0)));
     assert_eq!(visited_cells(&[ep], 6), vec![1, 2, 4]);
 }
 
