@@ -2,6 +2,7 @@
 //! (README, Performance): the allocator keeps freed pages, and flex gets a fixed thread pool.
 //! Binaries call [`configure`] once, first thing; they also install mimalloc as the global
 //! allocator (`#[global_allocator]`, which a library must not impose on its users).
+//! [`on_busy_pool`] keeps a run's threads awake between its parallel parts.
 
 // mimalloc's C API, declared here: the Rust binding (libmimalloc-sys, `extended`) has no
 // constant for `mi_option_purge_delay` in the mimalloc v3 it builds. By default mimalloc
@@ -42,4 +43,53 @@ pub fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
         return unsafe { run(f) };
     }
     f()
+}
+
+/// Runs `f` on a thread of the current rayon pool while the pool's other threads wait for
+/// work by polling (`rayon::yield_now`) instead of sleeping, until `f` returns.
+///
+/// An iteration alternates short parallel parts with short serial ones (rollouts, returns,
+/// batches). A rayon worker that finds no work goes to sleep within microseconds, and on
+/// this project's virtual machines one woken at the start of the next part began its first
+/// network 0.6-0.8 ms late (traced, map 2 `z` E = 24, 2 threads): about 0.3 ms of an 8 ms
+/// iteration. Polling workers take the work at once; they burn their cores while `f`'s
+/// serial parts run, which are the cores `f` was given.
+///
+/// `f` and the pollers are one broadcast job per thread, so no thread polls above `f`'s own
+/// frames (which would wait for itself). Other work on the pool is run by the pollers too,
+/// and holds `on_busy_pool` until it is done: give a run a pool of its own.
+pub fn on_busy_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    /// Tells the pollers to stop when `f` is done, however it ends (a panic included, or
+    /// they would poll forever).
+    struct Done<'a>(&'a AtomicBool);
+    impl Drop for Done<'_> {
+        fn drop(&mut self) {
+            self.0.store(true, Ordering::Release);
+        }
+    }
+    let (body, done, result) = (Mutex::new(Some(f)), AtomicBool::new(false), Mutex::new(None));
+    rayon::broadcast(|_| {
+        // The first thread to get here runs `f`; the others poll until it is done.
+        let claimed = body.lock().expect("no panic while held").take();
+        match claimed {
+            Some(f) => {
+                let _done = Done(&done);
+                let r = f();
+                *result.lock().expect("no panic while held") = Some(r);
+            }
+            None => {
+                while !done.load(Ordering::Acquire) {
+                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                        std::hint::spin_loop();
+                    }
+                }
+            }
+        }
+    });
+    result
+        .into_inner()
+        .expect("no panic while held")
+        .expect("one thread ran f")
 }

@@ -244,7 +244,9 @@ pub fn run(
         let name = &case.name;
         progress(name);
         reset_peak_rss();
-        let (training, reference, floor) = measure(case, backend, warmup, iterations, reference)?;
+        // Timed as `sef train` runs: the pool's other threads polling for work.
+        let (training, reference, floor) =
+            sef::cpu::on_busy_pool(|| measure(case, backend, warmup, iterations, reference))?;
         let peak = peak_rss_mb().map_or("-".into(), |mb| format!("{mb:.0}"));
         let (reference_ms, ratio) = match reference {
             Some(r) => (

@@ -13,6 +13,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::agent::{Agent, memory_estimate};
 use crate::config::{Starts, TrainConfig};
+use crate::cpu::on_busy_pool;
 use crate::env::{DistanceField, Map, Oracle, StartSchedule, distance_fields};
 use crate::error::{Error, Result};
 use crate::files::{lock_folder, write_atomic};
@@ -349,9 +350,10 @@ impl Run {
     /// so the iteration's serial parts and its parallel ones share the pool's threads:
     /// driven from outside the pool, every parallel part had to wake a sleeping worker and
     /// the run took about 4% longer (map 2, `z`, E = 24, 2 threads: 29,000 context
-    /// switches against 12,500).
+    /// switches against 12,500). The pool's other threads poll for work meanwhile
+    /// ([`on_busy_pool`]): train one run per pool.
     pub fn train(&mut self, out: &Path, on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send)) -> Result<()> {
-        rayon::scope(|_| self.train_here(out, on_iteration))
+        on_busy_pool(|| self.train_here(out, on_iteration))
     }
 
     fn train_here(&mut self, out: &Path, on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send)) -> Result<()> {
