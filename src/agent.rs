@@ -6,8 +6,8 @@ use std::sync::Arc;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use rand::Rng;
-use rayon::prelude::*;
 
+use crate::cpu::par_map;
 use crate::env::{Map, N_ACTIONS};
 use crate::error::{Error, Result};
 use crate::losses::{Layout, Loss, Targets, squared_error, weighted_nll};
@@ -223,41 +223,39 @@ struct Evaluation<'a> {
 fn evaluate_nets(jobs: Vec<Evaluation>, layout: Layout) -> Result<Vec<(Vec<f32>, Option<Evaluated>)>> {
     // The networks are independent: evaluated side by side on the run's threads, each by
     // the same arithmetic as alone.
-    jobs.into_par_iter()
-        .map(|job| {
-            let Evaluation {
-                trained,
-                all_rows,
-                rows,
-                probs,
-            } = job;
-            let input = if rows.len() == all_rows.len() {
-                all_rows.clone()
-            } else {
-                Arc::new(all_rows.select(&rows))
-            };
-            let outputs = match layout {
-                Layout::PerRow => trained.net.forward(&input),
-                Layout::PerSample => trained.net.forward_reference(&input),
-            };
-            let raw: Vec<f32> = outputs.clone().into_data().try_to_vec().expect("f32 network outputs");
-            let values = if probs {
-                softmax_rows(&raw, outputs.dims()[1])
-            } else {
-                raw
-            };
-            if values.iter().any(|x| !x.is_finite()) {
-                return Err(Error::Numerical(format!(
-                    "network {} outputs NaN or infinity at the iteration's snapshot",
-                    trained.name
-                )));
-            }
-            let kept = (layout == Layout::PerRow).then_some(Evaluated { rows, outputs });
-            Ok((values, kept))
-        })
-        .collect::<Vec<_>>()
-        .into_iter()
-        .collect()
+    par_map(jobs, |job| {
+        let Evaluation {
+            trained,
+            all_rows,
+            rows,
+            probs,
+        } = job;
+        let input = if rows.len() == all_rows.len() {
+            all_rows.clone()
+        } else {
+            Arc::new(all_rows.select(&rows))
+        };
+        let outputs = match layout {
+            Layout::PerRow => trained.net.forward(&input),
+            Layout::PerSample => trained.net.forward_reference(&input),
+        };
+        let raw: Vec<f32> = outputs.clone().into_data().try_to_vec().expect("f32 network outputs");
+        let values = if probs {
+            softmax_rows(&raw, outputs.dims()[1])
+        } else {
+            raw
+        };
+        if values.iter().any(|x| !x.is_finite()) {
+            return Err(Error::Numerical(format!(
+                "network {} outputs NaN or infinity at the iteration's snapshot",
+                trained.name
+            )));
+        }
+        let kept = (layout == Layout::PerRow).then_some(Evaluated { rows, outputs });
+        Ok((values, kept))
+    })
+    .into_iter()
+    .collect()
 }
 
 /// The networks of one [`Kind`], their input rows and their loss ([`Agent::groups`]).
@@ -282,29 +280,23 @@ impl Group<'_> {
             .map(Some)
             .chain(std::iter::repeat_with(|| None));
         let jobs: Vec<_> = self.nets.iter().zip(targets).zip(kept).collect();
-        jobs.into_par_iter()
-            .with_max_len(1)
-            .map(|((trained, t), kept)| {
-                let loss = trained.loss(t, self.rows, kept, self.loss)?;
-                Ok(loss.map(|(value, loss)| Pending::Loss(value, Box::new(loss))))
-            })
-            .collect::<Vec<_>>()
-            .into_iter()
-            .collect()
+        par_map(jobs, |((trained, t), kept)| {
+            let loss = trained.loss(t, self.rows, kept, self.loss)?;
+            Ok(loss.map(|(value, loss)| Pending::Loss(value, Box::new(loss))))
+        })
+        .into_iter()
+        .collect()
     }
 
     /// Each loss's gradient by Burn's autodiff (`backward()`), without stepping.
     pub fn backward(&self, losses: Vec<Option<Pending>>) -> Vec<Option<Pending>> {
         let jobs: Vec<_> = self.nets.iter().zip(losses).collect();
-        jobs.into_par_iter()
-            .with_max_len(1)
-            .map(|(trained, pending)| {
-                pending.map(|pending| {
-                    let value = pending.value();
-                    Pending::Gradient(value, pending.into_gradients(trained))
-                })
+        par_map(jobs, |(trained, pending)| {
+            pending.map(|pending| {
+                let value = pending.value();
+                Pending::Gradient(value, pending.into_gradients(trained))
             })
-            .collect()
+        })
     }
 }
 
@@ -330,19 +322,15 @@ pub fn step<const G: usize>(groups: [(&mut Group, Vec<Option<Pending>>); G]) -> 
         .collect();
     // Side by side on the run's threads, a network at a time from one queue: the networks
     // share nothing, so each comes out as it would alone.
-    let mut values: Vec<f32> = nets
-        .into_par_iter()
-        .with_max_len(1)
-        .map(|(trained, pending)| match pending {
-            None => f32::NAN,
-            Some(pending) => {
-                let value = pending.value();
-                let grads = pending.into_gradients(trained);
-                trained.step(grads);
-                value
-            }
-        })
-        .collect();
+    let mut values: Vec<f32> = par_map(nets, |(trained, pending)| match pending {
+        None => f32::NAN,
+        Some(pending) => {
+            let value = pending.value();
+            let grads = pending.into_gradients(trained);
+            trained.step(grads);
+            value
+        }
+    });
     counts.map(|n| {
         let rest = values.split_off(n);
         std::mem::replace(&mut values, rest)

@@ -2,7 +2,11 @@
 //! (README, Performance): the allocator keeps freed pages, and flex gets a fixed thread pool.
 //! Binaries call [`configure`] once, first thing; they also install mimalloc as the global
 //! allocator (`#[global_allocator]`, which a library must not impose on its users).
-//! [`on_busy_pool`] keeps a run's threads awake between its parallel parts.
+//! [`on_busy_pool`], [`par_map`] and [`join`] keep a run's threads awake between and at the
+//! ends of its parallel parts.
+
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 // mimalloc's C API, declared here: the Rust binding (libmimalloc-sys, `extended`) has no
 // constant for `mi_option_purge_delay` in the mimalloc v3 it builds. By default mimalloc
@@ -59,37 +63,96 @@ pub fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
 /// frames (which would wait for itself). Other work on the pool is run by the pollers too,
 /// and holds `on_busy_pool` until it is done: give a run a pool of its own.
 pub fn on_busy_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
-    use std::sync::Mutex;
-    use std::sync::atomic::{AtomicBool, Ordering};
-    /// Tells the pollers to stop when `f` is done, however it ends (a panic included, or
-    /// they would poll forever).
-    struct Done<'a>(&'a AtomicBool);
-    impl Drop for Done<'_> {
-        fn drop(&mut self) {
-            self.0.store(true, Ordering::Release);
+    let (body, result, done) = (Mutex::new(Some(f)), Mutex::new(None), AtomicUsize::new(0));
+    rayon::broadcast(|_| match take(&body) {
+        // The first thread to get here runs `f`; the others poll until it is done.
+        Some(f) => {
+            let _finished = Finished(&done);
+            let r = f();
+            *lock(&result) = Some(r);
+        }
+        None => poll_until(|| done.load(Ordering::Acquire) == 1),
+    });
+    take(&result).expect("one thread ran f")
+}
+
+/// `f` on every item, side by side on the current pool's threads, a job at a time from one
+/// queue in item order; the results in item order. The calling thread takes items too, and
+/// then waits for the last by polling, like [`on_busy_pool`]'s threads: a rayon wait sleeps,
+/// and on this project's virtual machines the sleeper woke 0.1-0.3 ms after the last item
+/// (traced: the end of a parallel part came a median 0.17 ms after its last network ended).
+pub fn par_map<T: Send, R: Send>(items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    let n = items.len();
+    let items: Vec<Mutex<Option<T>>> = items.into_iter().map(|t| Mutex::new(Some(t))).collect();
+    let results: Vec<Mutex<Option<R>>> = (0..n).map(|_| Mutex::new(None)).collect();
+    let (next, finished) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let work = || {
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            if i >= n {
+                break;
+            }
+            let _finished = Finished(&finished);
+            let item = take(&items[i]).expect("each item is taken once");
+            let r = f(item);
+            *lock(&results[i]) = Some(r);
+        }
+    };
+    rayon::scope(|scope| {
+        for _ in 1..rayon::current_num_threads().min(n) {
+            scope.spawn(|_| work());
+        }
+        work();
+        poll_until(|| finished.load(Ordering::Acquire) == n);
+    });
+    results.iter().map(|r| take(r).expect("every item ran")).collect()
+}
+
+/// `a` and `b` side by side: `b` offered to the pool's other threads, `a` run here, then
+/// `b` run here if no thread took it, or awaited by polling (see [`par_map`]).
+pub fn join<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    let (b, b_result, b_done) = (Mutex::new(Some(b)), Mutex::new(None), AtomicUsize::new(0));
+    let run_b = || {
+        if let Some(b) = take(&b) {
+            let _finished = Finished(&b_done);
+            let r = b();
+            *lock(&b_result) = Some(r);
+        }
+    };
+    let a = rayon::scope(|scope| {
+        scope.spawn(|_| run_b());
+        let a = a();
+        run_b();
+        poll_until(|| b_done.load(Ordering::Acquire) == 1);
+        a
+    });
+    (a, take(&b_result).expect("b ran"))
+}
+
+/// Counts a job as finished however it ends, so that a panic does not leave a waiter polling
+/// forever (the rayon scope around it then passes the panic on).
+struct Finished<'a>(&'a AtomicUsize);
+
+impl Drop for Finished<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_add(1, Ordering::Release);
+    }
+}
+
+/// Runs the pool's pending jobs, or spins, until `done`.
+fn poll_until(done: impl Fn() -> bool) {
+    while !done() {
+        if rayon::yield_now() != Some(rayon::Yield::Executed) {
+            std::hint::spin_loop();
         }
     }
-    let (body, done, result) = (Mutex::new(Some(f)), AtomicBool::new(false), Mutex::new(None));
-    rayon::broadcast(|_| {
-        // The first thread to get here runs `f`; the others poll until it is done.
-        let claimed = body.lock().expect("no panic while held").take();
-        match claimed {
-            Some(f) => {
-                let _done = Done(&done);
-                let r = f();
-                *result.lock().expect("no panic while held") = Some(r);
-            }
-            None => {
-                while !done.load(Ordering::Acquire) {
-                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                        std::hint::spin_loop();
-                    }
-                }
-            }
-        }
-    });
-    result
-        .into_inner()
-        .expect("no panic while held")
-        .expect("one thread ran f")
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // A job's panic never happens while one of these locks is held.
+    m.lock().expect("no panic while held")
+}
+
+fn take<T>(m: &Mutex<Option<T>>) -> Option<T> {
+    lock(m).take()
 }

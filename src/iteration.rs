@@ -7,6 +7,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, AgentTargets, Kind, UpdateLosses, step};
+use crate::cpu;
 use crate::env::{DistanceField, Map, Oracle, Rules, StartSchedule};
 use crate::error::{Error, Result};
 use crate::losses::{Layout, Targets};
@@ -210,7 +211,7 @@ pub fn iterate<R: Rng + Send>(
     let index = agent.index();
     let [mut policy_nets, mut value_nets, mut z_nets] = agent.groups();
     let value_losses = value_nets.losses(value_kept, &targets.value).map_err(at_iteration)?;
-    let (value_gradients, stepped) = rayon::join(
+    let (value_gradients, stepped) = cpu::join(
         || value_nets.backward(value_losses),
         || -> Result<(f64, [Vec<f32>; 2])> {
             let started = Instant::now();
