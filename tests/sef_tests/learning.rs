@@ -328,9 +328,11 @@ fn the_episode_rules_are_the_configs() {
 fn any_number_of_threads_gives_the_same_run_bit_for_bit() {
     // A run's networks go side by side on its threads; each network's arithmetic is the same
     // on any number of them, so the curves, Z maps and weights are identical. Map 2 `z` (14
-    // networks), 30 iterations, on pools of 1, 2 and 3 threads.
+    // networks), 30 iterations, on pools of 1, 2 and 3 threads, trained as `sef train` does
+    // (the pool's other threads polling for work).
     let run_on = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let dir = tempfile::tempdir().unwrap();
         pool.install(|| {
             let mut run = Run::new(TrainConfig {
                 map: repo("configs/maps/map2.toml"),
@@ -342,9 +344,7 @@ fn any_number_of_threads_gives_the_same_run_bit_for_bit() {
                 ..TrainConfig::default()
             })
             .unwrap();
-            while !run.done() {
-                run.step().unwrap();
-            }
+            run.train(dir.path(), &mut |_, _| {}).unwrap();
             (run.curves_csv(), run.zmaps_csv(), weights(&run))
         })
     };

@@ -807,3 +807,31 @@ fn sigkill_during_an_experiment_and_its_report_then_rerun_completes_it() {
         std::fs::read_to_string(killed.join("summary.csv")).unwrap()
     );
 }
+
+#[test]
+fn parallel_parts_keep_their_order_and_pass_a_panic_on_without_hanging() {
+    use sef::cpu::{join, on_busy_pool, par_map};
+    use std::panic::{AssertUnwindSafe, catch_unwind};
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+    pool.install(|| {
+        on_busy_pool(|| {
+            // Items of uneven cost come back in item order, nested parts included.
+            let cost = |i: u64| (0..(i % 7) * 20_000).fold(i, |a, x| a ^ x.wrapping_mul(31));
+            let want: Vec<u64> = (0..60).map(cost).collect();
+            assert_eq!(par_map((0..60).collect(), cost), want);
+            let (a, b) = join(|| par_map(vec![1, 2, 3], |x| x * 10), || par_map(vec![4], |x| x + 1));
+            assert_eq!((a, b), (vec![10, 20, 30], vec![5]));
+            // A job's panic reaches the caller once the other jobs are done.
+            let failed = catch_unwind(AssertUnwindSafe(|| {
+                par_map((0..20).collect(), |i: i32| if i == 13 { panic!("job 13") } else { i })
+            }));
+            assert!(failed.is_err());
+            let failed = catch_unwind(AssertUnwindSafe(|| join(|| 1, || panic!("b"))));
+            assert!(failed.is_err());
+        })
+    });
+    // A panic of the run itself ends the polling threads too.
+    let failed = catch_unwind(AssertUnwindSafe(|| pool.install(|| on_busy_pool(|| panic!("the run")))));
+    assert!(failed.is_err());
+    assert_eq!(pool.install(|| on_busy_pool(|| 42)), 42);
+}
