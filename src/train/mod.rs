@@ -38,8 +38,9 @@ fn write_tables(out: &Path, tables: Vec<(&'static str, String)>) -> Result<()> {
 }
 
 /// Above this many bytes of checkpoint, a run saves in place rather than holding a second
-/// copy of its parameters and mean squares while a thread writes them.
-const BACKGROUND_SAVE_AT_MOST: usize = 256 << 20;
+/// copy of its parameters and mean squares while a thread writes them (the paper's maps:
+/// 6-17 MB; a generated 40 × 40 house with 8 tasks: about 150 MB).
+const BACKGROUND_SAVE_AT_MOST: usize = 64 << 20;
 
 /// The periodic saves of a run, each written on a thread of its own while training goes
 /// on: the run's thread serialises the tables and the checkpoint (a few ms), the thread
