@@ -313,8 +313,17 @@ pub fn completed(dir: &Path) -> usize {
         .unwrap_or(0)
 }
 
-/// Runs every pending cell of the shard with `jobs` worker threads, then (for the whole grid)
-/// the report. Returns the names of the cells that ran.
+/// How `threads` split between at most `jobs` jobs for `runs` runs: (jobs, threads per job).
+/// Each job trains its runs on a pool of its own, jobs × threads per job ≤ threads (one pool
+/// shared between jobs made the default experiment 1.65x slower). No more jobs than runs:
+/// a grid smaller than the machine gives each run more threads.
+pub fn job_split(threads: usize, jobs: usize, runs: usize) -> (usize, usize) {
+    let jobs = jobs.min(runs).max(1);
+    (jobs, (threads / jobs).max(1))
+}
+
+/// Runs every pending cell of the shard with up to `jobs` worker threads ([`job_split`]),
+/// then (for the whole grid) the report. Returns the names of the cells that ran.
 pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progress: bool) -> Result<Vec<String>> {
     let _lock = lock_folder(out)?;
     write_atomic(
@@ -345,11 +354,7 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progre
     let queue = Mutex::new(VecDeque::from(pending));
     let done = Mutex::new(Vec::new());
     let failures = Mutex::new(Vec::new());
-    // The process's threads split between the jobs: each job trains its networks on a pool
-    // of its own, jobs × threads per job ≤ threads (sharing one pool between jobs measured
-    // 1.65x slower on the default experiment).
-    let jobs = jobs.max(1);
-    let per_job = (rayon::current_num_threads() / jobs).max(1);
+    let (jobs, per_job) = job_split(rayon::current_num_threads(), jobs, n_pending);
     std::thread::scope(|s| {
         for _ in 0..jobs {
             s.spawn(|| {

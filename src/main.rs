@@ -51,7 +51,8 @@ enum Command {
         /// Output folder (default: artifacts/experiments/<name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Runs at a time (default: the number of cores).
+        /// Runs at a time, never more than the runs left (default: the number of cores); the
+        /// threads split evenly between them.
         #[arg(long, value_parser = at_least_one)]
         jobs: Option<usize>,
         /// Run only shard I of N (0-based), e.g. --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT.

@@ -69,6 +69,19 @@ fn shards_partition_the_grid() {
 }
 
 #[test]
+fn jobs_split_the_threads_and_never_outnumber_the_runs() {
+    use sef::experiment::job_split;
+    // The default on 2 cores: two jobs of one thread.
+    assert_eq!(job_split(2, 2, 36), (2, 1));
+    // A small shard on a big machine: each run gets more threads.
+    assert_eq!(job_split(16, 16, 3), (3, 5));
+    assert_eq!(job_split(16, 4, 36), (4, 4));
+    // More jobs than threads still give every job one; nothing pending, one idle job.
+    assert_eq!(job_split(2, 8, 36), (8, 1));
+    assert_eq!(job_split(4, 4, 0), (1, 4));
+}
+
+#[test]
 fn experiment_runs_resumes_and_reports() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("exp");
