@@ -45,49 +45,47 @@ RUNS = {env: load(os.path.join(ROOT, env)) for env, _ in envs}
 out = []
 def p(*a): out.append(' '.join(str(x) for x in a))
 
+def grid():
+    """(environment, its number of tasks, E, its runs) for every row of the per-E tables."""
+    for env, n in envs:
+        for e in (8, 16, 24):
+            yield env, n, e, RUNS[env]
+
 p("### C1, C4: independent learners' redundant steps minus SEF's, per E (mean over iterations 1-1000; paired by seed, 95% bootstrap CI)\n")
 p("| environment | E | independent AUC | oracle AUC | z AUC | independent − oracle | independent − z |")
 p("|---|---|---|---|---|---|---|")
-for env, n in envs:
-    runs = RUNS[env]
-    for e in (8, 16, 24):
-        a = {m: [auc(runs[name(m, e, s)]) for s in SEEDS] for m in ('independent', 'oracle', 'z')}
-        d_o = [x - y for x, y in zip(a['independent'], a['oracle'])]
-        d_z = [x - y for x, y in zip(a['independent'], a['z'])]
-        p(f"| {env} | {e} | {fmt(boot(a['independent']))} | {fmt(boot(a['oracle']))} | {fmt(boot(a['z']))} | {fmt(boot(d_o, 1))} | {fmt(boot(d_z, 2))} |")
+for env, n, e, runs in grid():
+    a = {m: [auc(runs[name(m, e, s)]) for s in SEEDS] for m in ('independent', 'oracle', 'z')}
+    d_o = [x - y for x, y in zip(a['independent'], a['oracle'])]
+    d_z = [x - y for x, y in zip(a['independent'], a['z'])]
+    p(f"| {env} | {e} | {fmt(boot(a['independent']))} | {fmt(boot(a['oracle']))} | {fmt(boot(a['z']))} | {fmt(boot(d_o, 1))} | {fmt(boot(d_z, 2))} |")
 p("")
 p("### Final redundant steps (mean over iterations 991-1000, 95% bootstrap CI over 10 seeds)\n")
 p("| environment | E | independent | compound | oracle | z |")
 p("|---|---|---|---|---|---|")
-for env, n in envs:
-    runs = RUNS[env]
-    for e in (8, 16, 24):
-        cells = [fmt(boot([final(runs[name(m, e, s)]) for s in SEEDS])) for m in ('independent', 'compound', 'oracle', 'z')]
-        p(f"| {env} | {e} | " + " | ".join(cells) + " |")
+for env, n, e, runs in grid():
+    cells = [fmt(boot([final(runs[name(m, e, s)]) for s in SEEDS])) for m in ('independent', 'compound', 'oracle', 'z')]
+    p(f"| {env} | {e} | " + " | ".join(cells) + " |")
 p("")
 p("### C2: tasks stuck at the end (a task's mean redundant steps over iterations 991-1000 above 10), out of 10 seeds × tasks\n")
 p("| environment | E | independent | compound | oracle | z |")
 p("|---|---|---|---|---|---|")
-for env, n in envs:
-    runs = RUNS[env]
-    for e in (8, 16, 24):
-        cells = []
-        for m in ('independent', 'compound', 'oracle', 'z'):
-            stuck = sum(1 for s in SEEDS for t in runs[name(m, e, s)] if st.mean(t[-10:]) > 10)
-            cells.append(f"{stuck}/{10 * n}")
-        p(f"| {env} | {e} | " + " | ".join(cells) + " |")
+for env, n, e, runs in grid():
+    cells = []
+    for m in ('independent', 'compound', 'oracle', 'z'):
+        stuck = sum(1 for s in SEEDS for t in runs[name(m, e, s)] if st.mean(t[-10:]) > 10)
+        cells.append(f"{stuck}/{10 * n}")
+    p(f"| {env} | {e} | " + " | ".join(cells) + " |")
 p("")
 p("### C3: Z against oracle sharing (z − oracle, paired by seed, 95% CI), and the share of oracle's gain over independent learners that Z keeps\n")
 p("| environment | E | AUC: z − oracle | final: z − oracle | (indep. − z) / (indep. − oracle), AUC |")
 p("|---|---|---|---|---|")
-for env, n in envs:
-    runs = RUNS[env]
-    for e in (8, 16, 24):
-        az = [auc(runs[name('z', e, s)]) for s in SEEDS]; ao = [auc(runs[name('oracle', e, s)]) for s in SEEDS]
-        ai = [auc(runs[name('independent', e, s)]) for s in SEEDS]
-        fz = [final(runs[name('z', e, s)]) for s in SEEDS]; fo = [final(runs[name('oracle', e, s)]) for s in SEEDS]
-        kept = (st.mean(ai) - st.mean(az)) / (st.mean(ai) - st.mean(ao))
-        p(f"| {env} | {e} | {fmt(boot([x - y for x, y in zip(az, ao)], 3))} | {fmt(boot([x - y for x, y in zip(fz, fo)], 4))} | {kept:.0%} |")
+for env, n, e, runs in grid():
+    az = [auc(runs[name('z', e, s)]) for s in SEEDS]; ao = [auc(runs[name('oracle', e, s)]) for s in SEEDS]
+    ai = [auc(runs[name('independent', e, s)]) for s in SEEDS]
+    fz = [final(runs[name('z', e, s)]) for s in SEEDS]; fo = [final(runs[name('oracle', e, s)]) for s in SEEDS]
+    kept = (st.mean(ai) - st.mean(az)) / (st.mean(ai) - st.mean(ao))
+    p(f"| {env} | {e} | {fmt(boot([x - y for x, y in zip(az, ao)], 3))} | {fmt(boot([x - y for x, y in zip(fz, fo)], 4))} | {kept:.0%} |")
 p("")
 p("### C5: Z's precision and recall against the oracle (Z(share | s) > 0.5 on every free cell), E = 16, mean over 10 seeds [95% CI]; `base` = the oracle's share of cells (a Z sharing everywhere has that precision)\n")
 p("| environment | pair | iteration | precision | base | recall |")

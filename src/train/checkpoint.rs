@@ -116,13 +116,9 @@ pub fn export(run: &Run, dir: &Path) -> Result<()> {
 }
 
 /// A checkpoint's files, serialised, for [`write`] to write later (on another thread while
-/// the run goes on). Each is copied into a buffer of its exact size: burnpack's own are
-/// allocated larger, and holding all of them at once kept 58 MB more resident for map 2's
-/// 17 MB checkpoint (25 MB more with the copies).
+/// the run goes on).
 pub fn stage(run: &Run) -> Result<Vec<File>> {
-    files(run, true)
-        .map(|file| file.map(|(name, bytes)| (name, Bytes::from_bytes_vec(bytes.to_vec()))))
-        .collect()
+    files(run, true).collect()
 }
 
 /// About how many bytes [`stage`] holds for `run`: θ and the optimizer's mean squares, f32.
