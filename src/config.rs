@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::AgentConfig;
 use crate::backend::Backend;
-use crate::env::{OracleSource, Rules};
-use crate::error::{Error, Result, read_text};
+use crate::env::{Map, OracleSource, Rules, StartTable};
+use crate::error::{Error, Result, read_input};
 use crate::iteration::{IterationParams, Method};
 use crate::losses::Layout;
 use crate::optim::OptimizerKind;
@@ -112,7 +112,7 @@ impl Default for TrainConfig {
 impl TrainConfig {
     /// Reads a config file; unknown keys and wrong types are errors naming the field.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = read_text(path)?;
+        let text = read_input(path)?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -217,6 +217,24 @@ impl TrainConfig {
             )?;
         }
         Ok(())
+    }
+
+    /// The start table a run of this config on `map` reads: the file the map names, for
+    /// `starts = "table"`; None for seeded starts.
+    pub fn start_table(&self, map: &Map) -> Result<Option<StartTable>> {
+        if self.starts == Starts::Seeded {
+            return Ok(None);
+        }
+        let path = map.start_table.as_ref().ok_or_else(|| {
+            Error::invalid(
+                "config field `starts`",
+                format!("map {} names no start_table; use \"seeded\"", map.name),
+            )
+        })?;
+        Ok(Some(StartTable {
+            text: read_input(path)?,
+            origin: path.display().to_string(),
+        }))
     }
 
     /// The episode rules of spec §2.

@@ -139,11 +139,30 @@ impl Drop for Finished<'_> {
     }
 }
 
-/// Runs the pool's pending jobs, or spins, until `done`.
+/// Idle polls of [`poll_until`] that spin (about 0.1 ms), then that yield the core to
+/// another thread (about 1 ms more), before the poller sleeps between polls.
+const SPINS: u32 = 2_000;
+const YIELDS: u32 = 2_000;
+
+/// Runs the pool's pending jobs, or waits, until `done`. A poller that has found no work for
+/// a while backs off: first it spins (the wait between an iteration's parts is far shorter,
+/// and a sleeping thread wakes late), then it yields its core to any other thread, then it
+/// sleeps 50 µs between polls. So pollers cost nothing when the pool has more threads than
+/// the work or the machine has cores (another process, a long save).
 fn poll_until(done: impl Fn() -> bool) {
+    let mut idle = 0u32;
     while !done() {
-        if rayon::yield_now() != Some(rayon::Yield::Executed) {
+        if rayon::yield_now() == Some(rayon::Yield::Executed) {
+            idle = 0;
+            continue;
+        }
+        idle = idle.saturating_add(1);
+        if idle < SPINS {
             std::hint::spin_loop();
+        } else if idle < SPINS + YIELDS {
+            std::thread::yield_now();
+        } else {
+            std::thread::sleep(std::time::Duration::from_micros(50));
         }
     }
 }

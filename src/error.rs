@@ -20,6 +20,9 @@ pub enum Error {
     /// how to continue.
     #[error("interrupted: {0}")]
     Interrupted(String),
+    /// Another sef process holds the folder (its lock); the text names it and the holder.
+    #[error("{0}")]
+    Busy(String),
     /// A NaN or infinity appeared during training.
     #[error("numerical fault: {0}")]
     Numerical(String),
@@ -57,6 +60,27 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// Reads a whole text file, naming it in the error.
 pub fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+}
+
+/// The largest input file a user hands sef (a map, start table or config): far above any
+/// real one (the paper's start tables are 240 kB), so that a
+/// wrong path to a huge file is refused instead of read into memory.
+pub const INPUT_LIMIT: u64 = 16 << 20;
+
+/// Reads an input file ([`INPUT_LIMIT`]), naming it in the error.
+pub fn read_input(path: &Path) -> Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(INPUT_LIMIT + 1).read_to_string(&mut text))
+        .map_err(|e| Error::io(path, e))?;
+    if text.len() as u64 > INPUT_LIMIT {
+        return Err(Error::invalid(
+            path.display().to_string(),
+            format!("larger than {} MiB: not a sef input file", INPUT_LIMIT >> 20),
+        ));
+    }
+    Ok(text)
 }
 
 impl Error {

@@ -11,9 +11,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::config::TrainConfig;
-use crate::env::Map;
-use crate::error::{Error, Result, read_text};
-use crate::files::{lock_folder, normalize, write_atomic};
+use crate::env::{Map, distance_fields};
+use crate::error::{Error, Result, read_input, read_text};
+use crate::files::{create_dir, lock_file, lock_folder, normalize, write_atomic};
+use crate::provenance::{EXPERIMENT_RECORD, ExperimentRecord, Identity, changed_keys};
 use crate::iteration::Method;
 use crate::report::{ReportOptions, find_runs, write_report};
 use crate::runs::{run_name, valid_variant_name};
@@ -98,7 +99,7 @@ const GRID_KEYS: [&str; 5] = ["map", "method", "rollouts", "seed", "iterations"]
 impl ExperimentConfig {
     pub fn load(path: &Path) -> Result<Self> {
         let base = path.parent().unwrap_or(Path::new("."));
-        Self::parse(&read_text(path)?, &path.display().to_string(), base)
+        Self::parse(&read_input(path)?, &path.display().to_string(), base)
     }
 
     /// The built-in paper environment 1 experiment.
@@ -140,24 +141,39 @@ impl ExperimentConfig {
                 "a variant name of 1-40 ASCII letters, digits, `_` or `-` (it names run folders)",
             )?;
         }
-        // The files a run reads (the map, a start table) must load before any folder is made.
+        // Everything a cell's run checks, checked for every cell kind before any folder is
+        // made or any run trains: the map and start table load, every config is valid, the
+        // oracle has regions to read, the table has starts enough, Z has two tasks.
         let map = Map::load(&cfg.map)?;
-        // Every cell's train config must be valid; check one per rollouts value and variant
-        // now (the method and seed change nothing a config check reads).
-        for &e in &cfg.rollouts {
+        let fields = distance_fields(&map);
+        for &rollouts in &cfg.rollouts {
             for variant in cfg.variant_names() {
-                let train = cfg.train_config(
-                    &Cell {
-                        method: cfg.methods[0],
-                        rollouts: e,
-                        variant,
+                for &method in &cfg.methods {
+                    let cell = Cell {
+                        method,
+                        rollouts,
+                        variant: variant.clone(),
                         seed: cfg.seeds[0],
-                    },
-                    origin,
-                )?;
-                train.validate()?;
-                crate::train::start_schedule(&train, &map)?;
+                    };
+                    let train = cfg.train_config(&cell, origin)?;
+                    let at = |e: Error| Error::invalid(format!("{origin}: run {}", cell.name()), e.to_string());
+                    train.validate().map_err(at)?;
+                    let table = train.start_table(&map).map_err(at)?;
+                    crate::train::world_parts(&train, &map, &fields, table.as_ref()).map_err(at)?;
+                }
             }
+        }
+        let (i, j) = cfg.report.pair;
+        if cfg.methods.contains(&Method::Z) {
+            field(
+                "report.pair",
+                i < j && j < map.n_tasks(),
+                &format!(
+                    "two tasks i < j of map {} (0..{}) for the Z maps, got [{i}, {j}]",
+                    map.name,
+                    map.n_tasks()
+                ),
+            )?;
         }
         Ok(cfg)
     }
@@ -322,14 +338,195 @@ pub fn job_split(threads: usize, jobs: usize, runs: usize) -> (usize, usize) {
     (jobs, (threads / jobs).max(1))
 }
 
-/// Runs every pending cell of the shard with up to `jobs` worker threads ([`job_split`]),
-/// then (for the whole grid) the report. Returns the names of the cells that ran.
-pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progress: bool) -> Result<Vec<String>> {
-    let _lock = lock_folder(out)?;
-    write_atomic(
-        &out.join("experiment.toml"),
-        toml::to_string(cfg).expect("configs serialize").as_bytes(),
-    )?;
+/// The record of what `cfg`'s grid holds ([`ExperimentRecord`]): every cell's identity.
+pub fn record(cfg: &ExperimentConfig) -> Result<ExperimentRecord> {
+    let map = Map::load(&cfg.map)?;
+    let mut record = ExperimentRecord {
+        name: cfg.name.clone(),
+        map_name: map.name.clone(),
+        map_hash: map.hash(),
+        iterations: cfg.iterations,
+        variants: !cfg.variants.is_empty(),
+        settings: BTreeMap::new(),
+        cells: BTreeMap::new(),
+    };
+    // A variant's cells share one start table (its `starts`); read it once.
+    let mut tables = BTreeMap::new();
+    for cell in cfg.cells() {
+        let train = cfg.train_config(&cell, &cfg.name)?;
+        let variant = cell.variant.clone().unwrap_or_default();
+        if !tables.contains_key(&variant) {
+            tables.insert(variant.clone(), train.start_table(&map)?.map(|t| t.text));
+        }
+        let identity = Identity::of(&train, &map.hash(), tables[&variant].as_deref());
+        record.insert(cell.name(), &variant, &identity);
+    }
+    Ok(record)
+}
+
+/// Binds folder `out` to `cfg`, before any run trains: the first experiment into a folder
+/// records what it holds (`cells.toml`, `experiment.toml`); a later one must be the same
+/// experiment (name, map by content, variants or not), give every cell it shares with the
+/// folder the same settings, and train no fewer iterations. It may add cells (seeds, E,
+/// methods, variants) and raise the iterations; both records then describe the union.
+/// Several processes may bind at once (shards of one array): the check and the write are one
+/// step under a lock, so the first writer wins and the others check against it.
+pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
+    create_dir(out)?;
+    let new = record(cfg)?;
+    let _lock = lock_file(&out.join(".sef.cells.lock"))?;
+    let old = match ExperimentRecord::load(out)? {
+        Some(old) => Some(old),
+        None => legacy_record(out, &new)?,
+    };
+    let exp_path = out.join("experiment.toml");
+    let folder = out.display();
+    let Some(mut merged) = old else {
+        write_atomic(&exp_path, toml::to_string(cfg).expect("configs serialize").as_bytes())?;
+        return write_atomic(&out.join(EXPERIMENT_RECORD), new.to_toml().as_bytes());
+    };
+    let refuse = |what: String| {
+        Error::invalid(
+            folder.to_string(),
+            format!(
+                "{what}; use another --out for this experiment, or add --force to move the folder aside to {folder}.old-K and start afresh"
+            ),
+        )
+    };
+    if merged.name != new.name || merged.map_hash != new.map_hash || merged.variants != new.variants {
+        let variants = |v: bool| if v { "with variants" } else { "without variants" };
+        return Err(refuse(format!(
+            "holds experiment `{}` on map {} (hash {}, {}), not `{}` on map {} (hash {}, {})",
+            merged.name,
+            merged.map_name,
+            merged.map_hash,
+            variants(merged.variants),
+            new.name,
+            new.map_name,
+            new.map_hash,
+            variants(new.variants)
+        )));
+    }
+    // Each distinct change once, with the cells it touches.
+    let mut changes: BTreeMap<Vec<String>, Vec<String>> = BTreeMap::new();
+    for (name, cell) in &new.cells {
+        if merged.cells.get(name).is_some_and(|was| was.id != cell.id) {
+            let keys = changed_keys(
+                &merged.cell_settings(name).unwrap_or_default(),
+                &new.cell_settings(name).unwrap_or_default(),
+            );
+            changes.entry(keys).or_default().push(name.clone());
+        }
+    }
+    if !changes.is_empty() {
+        let list: Vec<String> = changes
+            .iter()
+            .map(|(keys, cells)| {
+                format!(
+                    "{} ({} runs, e.g. {})",
+                    if keys.is_empty() { "settings".to_string() } else { keys.join(", ") },
+                    cells.len(),
+                    cells[0]
+                )
+            })
+            .collect();
+        return Err(refuse(format!(
+            "holds runs of this experiment with other settings: {}",
+            list.join("; ")
+        )));
+    }
+    if new.iterations < merged.iterations {
+        return Err(refuse(format!(
+            "iterations: {} -> {}: its runs are trained to {}, and a folder never holds shorter ones",
+            merged.iterations, new.iterations, merged.iterations
+        )));
+    }
+    // The union: the folder's cells and the new ones, trained to the new count.
+    let before = merged.clone();
+    merged.iterations = new.iterations;
+    merged.settings.extend(new.settings);
+    merged.cells.extend(new.cells);
+    let held = read_held(&exp_path)?;
+    let union = match &held {
+        Some(held) => union(held, cfg),
+        None => cfg.clone(),
+    };
+    if merged != before || held.as_ref() != Some(&union) {
+        write_atomic(&exp_path, toml::to_string(&union).expect("configs serialize").as_bytes())?;
+        write_atomic(&out.join(EXPERIMENT_RECORD), merged.to_toml().as_bytes())?;
+    }
+    Ok(())
+}
+
+/// The experiment config a folder holds (`experiment.toml`), if any, as written.
+fn read_held(path: &Path) -> Result<Option<ExperimentConfig>> {
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = read_text(path)?;
+    toml::from_str(&text)
+        .map(Some)
+        .map_err(|e| Error::toml(&path.display().to_string(), "bad experiment record", &text, &e))
+}
+
+/// `held`'s grid with `new`'s values added (in `held`'s order, then `new`'s), and `new`'s
+/// other fields: the experiment a folder holds after `new` ran into it.
+fn union(held: &ExperimentConfig, new: &ExperimentConfig) -> ExperimentConfig {
+    fn add<T: Clone + PartialEq>(a: &[T], b: &[T]) -> Vec<T> {
+        let mut out = a.to_vec();
+        out.extend(b.iter().filter(|x| !a.contains(x)).cloned());
+        out
+    }
+    let mut u = new.clone();
+    u.methods = add(&held.methods, &new.methods);
+    u.rollouts = add(&held.rollouts, &new.rollouts);
+    u.seeds = add(&held.seeds, &new.seeds);
+    u.variants = held.variants.clone();
+    u.variants.extend(new.variants.clone());
+    u
+}
+
+/// The record of an experiment folder from before `cells.toml`: its `experiment.toml`'s
+/// name, and each of `new`'s cells whose run folder exists, read from its files.
+fn legacy_record(out: &Path, new: &ExperimentRecord) -> Result<Option<ExperimentRecord>> {
+    let held = read_held(&out.join("experiment.toml"))?;
+    let mut record = ExperimentRecord {
+        name: held.as_ref().map_or(new.name.clone(), |h| h.name.clone()),
+        cells: BTreeMap::new(),
+        settings: BTreeMap::new(),
+        iterations: 0,
+        ..new.clone()
+    };
+    for (name, cell) in &new.cells {
+        let dir = out.join(name);
+        if !dir.join("config.toml").is_file() {
+            continue;
+        }
+        let run = crate::provenance::of_folder(&dir)?;
+        if run.record.map_hash != new.map_hash {
+            record.map_hash = run.record.map_hash.clone();
+            record.map_name = run.record.map_name.clone();
+        }
+        record.insert(name.clone(), &cell.settings, &run.identity);
+        record.iterations = record.iterations.max(completed(&dir));
+    }
+    Ok((held.is_some() || !record.cells.is_empty()).then_some(record))
+}
+
+/// What [`run`] did: the cells it trained, and those it left to the other processes that
+/// held them.
+#[derive(Debug, Default)]
+pub struct Ran {
+    pub done: Vec<String>,
+    pub busy: Vec<String>,
+}
+
+/// Binds `out` to the experiment ([`bind`]), then runs every pending cell of the shard with
+/// up to `jobs` worker threads ([`job_split`]), each cell in its run folder under that
+/// folder's lock: shards of one grid train side by side into one folder, and a cell another
+/// process is training is left to it. After a Ctrl-C no further cell starts.
+pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progress: bool) -> Result<Ran> {
+    bind(cfg, out)?;
     let cells = shard.select(cfg.cells());
     let pending: Vec<Cell> = cells
         .into_iter()
@@ -353,6 +550,7 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progre
     let n_pending = pending.len();
     let queue = Mutex::new(VecDeque::from(pending));
     let done = Mutex::new(Vec::new());
+    let busy = Mutex::new(Vec::new());
     let failures = Mutex::new(Vec::new());
     let (jobs, per_job) = job_split(rayon::current_num_threads(), jobs, n_pending);
     std::thread::scope(|s| {
@@ -367,11 +565,15 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progre
                 };
                 pool.install(|| {
                     loop {
+                        if crate::train::stop_requested() {
+                            break;
+                        }
                         let Some(cell) = queue.lock().expect("queue").pop_front() else {
                             break;
                         };
                         let dir = out.join(cell.name());
                         match run_cell(cfg, &cell, &dir, &bar) {
+                            Err(Error::Busy(_)) => busy.lock().expect("busy").push(cell.name()),
                             Ok(()) => {
                                 let mut d = done.lock().expect("done");
                                 d.push(cell.name());
@@ -398,28 +600,55 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progre
             format!("{} runs failed:\n  {}", failures.len(), failures.join("\n  ")),
         ));
     }
-    Ok(done.into_inner().expect("done"))
+    Ok(Ran {
+        done: done.into_inner().expect("done"),
+        busy: busy.into_inner().expect("busy"),
+    })
 }
 
-/// Runs (or resumes) one cell to completion.
+/// Runs (or resumes, to the experiment's iterations) one cell to completion in `dir`, which
+/// it locks first ([`Error::Busy`] if another process holds it). A run there must be the
+/// cell's own: one retrained by hand with other settings is refused, naming the keys.
 fn run_cell(cfg: &ExperimentConfig, cell: &Cell, dir: &Path, bar: &ProgressBar) -> Result<()> {
+    let folder = lock_folder(dir)?;
+    let config = cfg.train_config(cell, &cfg.name)?;
     let mut run = if checkpoint::resolve(dir).is_ok() {
-        checkpoint::load(dir)?
+        let run = crate::train::resume_in(&folder, Some(cfg.iterations), None)?;
+        let want = Identity::of(
+            &config,
+            &run.map.hash(),
+            run.start_table.as_ref().map(|t| t.text.as_str()),
+        );
+        let changed = changed_keys(&want.settings, &run.identity().settings);
+        if !changed.is_empty() {
+            return Err(Error::invalid(
+                dir.display().to_string(),
+                format!("holds a run with other settings than its cell's: {}", changed.join(", ")),
+            ));
+        }
+        run
     } else {
-        Run::new(cfg.train_config(cell, &cfg.name)?)?
+        Run::new(config)?
     };
-    run.train(dir, &mut |_run, _log| bar.inc(1))
+    run.train_in(&folder, &mut |_run, _log| bar.inc(1))
+}
+
+/// A report written: its files (in `out`) and its warnings (also at the top of report.md).
+#[derive(Debug)]
+pub struct Report {
+    pub files: Vec<String>,
+    pub warnings: Vec<String>,
 }
 
 /// The report of an experiment folder (and any more folders, e.g. other shards').
-pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Vec<String>> {
-    let runs = find_runs(dirs)?;
+pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
+    let found = find_runs(dirs)?;
     let exp = dirs.iter().map(|d| d.join("experiment.toml")).find(|p| p.is_file());
     let (title, config_text, report_cfg) = match &exp {
         Some(p) => {
             let text = read_text(p)?;
             let cfg: ExperimentConfig =
-                toml::from_str(&text).map_err(|e| Error::invalid(p.display().to_string(), e.message().to_string()))?;
+                toml::from_str(&text).map_err(|e| Error::toml(&p.display().to_string(), "bad experiment config", &text, &e))?;
             (cfg.name.clone(), Some(text), cfg.report)
         }
         None => (
@@ -433,6 +662,10 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Vec<String>> {
         pair: report_cfg.pair,
         title,
         config_text,
+        warnings: found.warnings.clone(),
     };
-    write_report(&runs, out, &opts)
+    Ok(Report {
+        files: write_report(&found.runs, out, &opts)?,
+        warnings: found.warnings,
+    })
 }

@@ -5,6 +5,8 @@
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::error::{Error, Result};
 
@@ -33,12 +35,74 @@ pub fn normalize(path: &Path) -> PathBuf {
     out
 }
 
-fn temp_sibling(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
+/// Temporary files and folders being written now, so that a second Ctrl-C, which ends the
+/// process at once, can remove them ([`remove_in_flight`]): nothing half-written stays.
+static IN_FLIGHT: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Distinguishes the temporaries of one process's threads.
+static TEMP_COUNT: AtomicU64 = AtomicU64::new(0);
+
+/// A temporary name beside `path`, unique to this process and call, ending in `path`'s own
+/// name (so its extension still tells a format, as plotters' PNG writer needs), registered
+/// in flight until [`Temporary`] is dropped.
+struct Temporary(PathBuf);
+
+impl Temporary {
+    fn beside(path: &Path) -> Self {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let n = TEMP_COUNT.fetch_add(1, Ordering::Relaxed);
+        let tmp = path.with_file_name(format!(".tmp-{}-{n}-{name}", std::process::id()));
+        lock_in_flight().push(tmp.clone());
+        Temporary(tmp)
+    }
+}
+
+impl Drop for Temporary {
+    fn drop(&mut self) {
+        lock_in_flight().retain(|p| p != &self.0);
+    }
+}
+
+fn lock_in_flight() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    IN_FLIGHT.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Removes the temporaries in `dir` that no thread of this process is writing: a killed
+/// process's leftovers.
+fn remove_stale_temporaries(dir: &Path) {
+    let Ok(entries) = fs::read_dir(dir) else { return };
+    let in_flight = lock_in_flight().clone();
+    for e in entries.flatten() {
+        let p = e.path();
+        if e.file_name().to_string_lossy().starts_with(".tmp-") && !in_flight.contains(&p) {
+            let _ = fs::remove_dir_all(&p).or_else(|_| fs::remove_file(&p));
+        }
+    }
+}
+
+/// Blocks until this process holds the lock file `path` (made if missing), for a short
+/// read-check-write of a file that several processes share (an experiment's settings).
+pub fn lock_file(path: &Path) -> Result<fs::File> {
+    let file = fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .map_err(|e| Error::io(path, e))?;
+    file.lock().map_err(|e| Error::io(path, e))?;
+    Ok(file)
+}
+
+/// Removes every temporary file or folder this process is writing: for an exit that cannot
+/// wait for the writes to finish (a second Ctrl-C). The real files stay as they were.
+pub fn remove_in_flight() {
+    for p in lock_in_flight().iter() {
+        let _ = fs::remove_dir_all(p).or_else(|_| fs::remove_file(p));
+    }
 }
 
 /// A short stable fingerprint of `bytes` (64-bit FNV-1a, hex): map identities and the
@@ -57,10 +121,20 @@ pub fn fingerprint(bytes: &[u8]) -> String {
 #[derive(Debug)]
 pub struct FolderLock {
     _file: fs::File,
+    dir: PathBuf,
 }
 
-/// Locks folder `dir` (made if missing) for this process: one sef process per output folder.
-/// Fails at once, naming the folder and the holder's PID, when another process holds it.
+impl FolderLock {
+    /// The folder this lock holds.
+    pub fn path(&self) -> &Path {
+        &self.dir
+    }
+}
+
+/// Locks folder `dir` (made if missing) for this process: one sef process per run folder.
+/// Fails at once, naming the folder and the holder's PID, when another process holds it
+/// ([`Error::Busy`]). Temporaries that a killed process left in the folder are removed: with
+/// the lock held, nobody else writes there.
 pub fn lock_folder(dir: &Path) -> Result<FolderLock> {
     create_dir(dir)?;
     let path = dir.join(".sef.lock");
@@ -77,16 +151,20 @@ pub fn lock_folder(dir: &Path) -> Result<FolderLock> {
             file.set_len(0)
                 .and_then(|()| file.write_all(pid.as_bytes()))
                 .map_err(|e| Error::io(&path, e))?;
-            Ok(FolderLock { _file: file })
+            remove_stale_temporaries(dir);
+            Ok(FolderLock {
+                _file: file,
+                dir: dir.to_path_buf(),
+            })
         }
         Err(fs::TryLockError::WouldBlock) => {
             let holder = fs::read_to_string(&path).unwrap_or_default();
             let holder = holder.trim();
             let holder = if holder.is_empty() { "unknown" } else { holder };
-            Err(Error::invalid(
-                dir.display().to_string(),
-                format!("in use by another sef process (PID {holder}); wait for it to finish or stop it"),
-            ))
+            Err(Error::Busy(format!(
+                "{}: in use by another sef process (PID {holder}); wait for it to finish or stop it",
+                dir.display()
+            )))
         }
         Err(fs::TryLockError::Error(e)) => Err(Error::io(&path, e)),
     }
@@ -94,17 +172,77 @@ pub fn lock_folder(dir: &Path) -> Result<FolderLock> {
 
 /// Writes `bytes` to `path` atomically (temp file, fsync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = temp_sibling(path);
-    let result = (|| {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)
-    })();
-    result.map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
+    write_atomic_with(path, |tmp| fs::write(tmp, bytes).map_err(|e| Error::io(path, e)))
+}
+
+/// Writes `path` atomically through `write`, which makes the file at the temporary path it
+/// is given (its name ends in `path`'s name); then fsync and rename. On failure the
+/// temporary is removed and `path` is untouched.
+pub fn write_atomic_with(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let tmp = Temporary::beside(path);
+    let result = write(&tmp.0).and_then(|()| {
+        fs::File::open(&tmp.0)
+            .and_then(|f| f.sync_all())
+            .and_then(|()| fs::rename(&tmp.0, path))
+            .map_err(|e| Error::io(path, e))
+    });
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp.0);
+    }
+    result
+}
+
+/// Creates file `path` with `bytes` unless it exists, atomically: of processes racing to
+/// create it, exactly one succeeds (true) and the others find the winner's complete file
+/// (false). The file is written beside, then hard-linked into place, which fails when the
+/// name is taken.
+pub fn create_atomic(path: &Path, bytes: &[u8]) -> Result<bool> {
+    let tmp = Temporary::beside(path);
+    let result = fs::write(&tmp.0, bytes)
+        .and_then(|()| fs::File::open(&tmp.0)?.sync_all())
+        .and_then(|()| fs::hard_link(&tmp.0, path));
+    let _ = fs::remove_file(&tmp.0);
+    match result {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(false),
+        Err(e) => Err(Error::io(path, e)),
+    }
+}
+
+/// A folder staged beside `dest` ([`Temporary`]'s naming), made empty, for [`replace_dir`] or
+/// [`swap_dir`] to move into place; removed if dropped before.
+pub struct Staged(Temporary);
+
+impl Staged {
+    pub fn beside(dest: &Path) -> Result<Self> {
+        let t = Temporary::beside(dest);
+        create_dir(&t.0)?;
+        Ok(Staged(t))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.0.0
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if self.0.0.exists() {
+            let _ = fs::remove_dir_all(&self.0.0);
+        }
+    }
+}
+
+/// Moves `path` aside to `path.old-K`, the first K free, and returns where it went
+/// (`--force`: nothing is deleted).
+pub fn move_aside(path: &Path) -> Result<PathBuf> {
+    let d = path.display();
+    let aside = (1..)
+        .map(|k| PathBuf::from(format!("{d}.old-{k}")))
+        .find(|p| !p.exists())
+        .expect("a free name");
+    fs::rename(path, &aside).map_err(|e| Error::io(path, e))?;
+    Ok(aside)
 }
 
 /// Creates a folder and its parents, naming it in the error.
@@ -119,7 +257,7 @@ pub fn previous(dest: &Path) -> PathBuf {
 
 /// Replaces folder `dest` by the complete folder `staged`, keeping the one it replaces as
 /// [`previous`]: at every instant `dest` or its previous holds a complete folder.
-pub fn replace_dir(staged: &Path, dest: &Path) -> Result<()> {
+pub fn replace_dir(staged: Staged, dest: &Path) -> Result<()> {
     let prev = previous(dest);
     if dest.exists() {
         if prev.exists() {
@@ -127,5 +265,17 @@ pub fn replace_dir(staged: &Path, dest: &Path) -> Result<()> {
         }
         fs::rename(dest, &prev).map_err(|e| Error::io(dest, e))?;
     }
-    fs::rename(staged, dest).map_err(|e| Error::io(dest, e))
+    fs::rename(staged.path(), dest).map_err(|e| Error::io(dest, e))
+}
+
+/// Replaces folder `dest` (if any) by the complete folder `staged` and removes the old one:
+/// for folders with no history to keep (a model export).
+pub fn swap_dir(staged: Staged, dest: &Path) -> Result<()> {
+    let old = Staged::beside(dest)?;
+    fs::remove_dir(old.path()).map_err(|e| Error::io(old.path(), e))?;
+    if dest.exists() {
+        fs::rename(dest, old.path()).map_err(|e| Error::io(dest, e))?;
+    }
+    fs::rename(staged.path(), dest).map_err(|e| Error::io(dest, e))
+    // `old`, the replaced folder, is removed as it drops.
 }

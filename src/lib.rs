@@ -22,6 +22,7 @@ pub mod losses;
 pub mod nets;
 pub mod optim;
 pub mod plot;
+pub mod provenance;
 pub mod report;
 pub mod rollout;
 pub mod runs;

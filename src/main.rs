@@ -219,14 +219,15 @@ struct TrainArgs {
 fn train(args: TrainArgs) -> sef::Result<()> {
     let progress = !args.quiet && std::io::stderr().is_terminal();
     let start = std::time::Instant::now();
-    let (mut run, out) = match args.resume {
-        Some(dir) => (sef::train::checkpoint::load(&dir)?, dir),
+    let (mut run, folder) = match args.resume {
+        Some(dir) => sef::train::resume(&dir, None, None)?,
         None => fresh_run(args)?,
     };
+    let out = folder.path().to_path_buf();
     for w in cli::map_inspect::path_length_warnings(&run.map, run.config.max_steps) {
         eprintln!("warning: {} ({})", w, run.map.name);
     }
-    run.train_with_progress(&out, progress)?;
+    run.train_with_progress(&folder, progress)?;
     println!(
         "trained {} on {} for {} iterations ({} env steps) in {:.1} s -> {}",
         run.config.method,
@@ -239,7 +240,7 @@ fn train(args: TrainArgs) -> sef::Result<()> {
     Ok(())
 }
 
-fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
+fn fresh_run(args: TrainArgs) -> sef::Result<(Run, sef::files::FolderLock)> {
     let mut config = match &args.config {
         Some(path) => TrainConfig::load(path)?,
         None => TrainConfig::default(),
@@ -279,20 +280,11 @@ fn fresh_run(args: TrainArgs) -> sef::Result<(Run, PathBuf)> {
     });
     // Everything is checked before the folder is claimed.
     let run = Run::new(config)?;
-    if let Some(aside) = sef::train::claim_fresh_folder(&out, args.force)? {
+    let (folder, aside) = sef::train::claim_fresh_folder(&out, args.force)?;
+    if let Some(aside) = aside {
         eprintln!("moved the run in {} aside to {}", out.display(), aside.display());
     }
-    Ok((run, out))
-}
-
-/// The config.toml of a run folder (or of the run above a checkpoint folder).
-fn checkpoint_config(path: &std::path::Path) -> PathBuf {
-    let direct = path.join("config.toml");
-    if direct.is_file() {
-        direct
-    } else {
-        path.parent().unwrap_or(path).join("config.toml")
-    }
+    Ok((run, folder))
 }
 
 fn run(cli: Cli) -> sef::Result<()> {
@@ -321,13 +313,16 @@ fn run(cli: Cli) -> sef::Result<()> {
             println!(
                 "{}: ran {} runs in {:.1} s -> {}",
                 cfg.name,
-                ran.len(),
+                ran.done.len(),
                 start.elapsed().as_secs_f64(),
                 out.display()
             );
             if shard == Shard::ALL {
-                let files = sef::experiment::report(std::slice::from_ref(&out), &out)?;
-                println!("report: {}", out.join(&files[files.len() - 1]).display());
+                let report = sef::experiment::report(std::slice::from_ref(&out), &out)?;
+                for w in &report.warnings {
+                    eprintln!("warning: {w}");
+                }
+                println!("report: {}", out.join(&report.files[report.files.len() - 1]).display());
             } else {
                 println!(
                     "shard {}/{} done; run `sef report {}` once every shard has finished",
@@ -340,7 +335,11 @@ fn run(cli: Cli) -> sef::Result<()> {
         }
         Command::Report { dirs, out } => {
             let out = out.unwrap_or_else(|| dirs[0].clone());
-            for f in sef::experiment::report(&dirs, &out)? {
+            let report = sef::experiment::report(&dirs, &out)?;
+            for w in &report.warnings {
+                eprintln!("warning: {w}");
+            }
+            for f in report.files {
                 println!("wrote {}", out.join(f).display());
             }
             Ok(())
@@ -432,10 +431,7 @@ fn run(cli: Cli) -> sef::Result<()> {
         }
         Command::Export { checkpoint, out } => {
             let run = sef::train::checkpoint::load(&checkpoint)?;
-            sef::files::create_dir(&out)?;
-            sef::train::checkpoint::export(&run, &out.join("checkpoint"))?;
-            std::fs::copy(checkpoint_config(&checkpoint), out.join("config.toml"))
-                .map_err(|e| sef::Error::io(&out, e))?;
+            sef::train::checkpoint::export(&run, &out)?;
             println!("wrote {}", out.display());
             Ok(())
         }

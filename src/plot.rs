@@ -10,6 +10,7 @@ use plotters::style::colors::colormaps::ViridisRGB;
 
 use crate::env::{ACTIONS, Map};
 use crate::error::{Error, Result};
+use crate::files::{write_atomic, write_atomic_with};
 
 static FONT: Once = Once::new();
 
@@ -202,16 +203,21 @@ pub trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> std::result::Result<(), String>;
 }
 
-/// Draws `figure` into `stem.png` and `stem.svg`.
+/// Draws `figure` into `stem.png` and `stem.svg`, each written atomically (a kill while
+/// drawing leaves the previous picture, never a truncated one).
 pub fn save_figure(stem: &Path, size: (u32, u32), figure: &impl Figure) -> Result<()> {
     register_fonts();
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
     let fail = |path: &Path, e: String| Error::invalid(path.display().to_string(), format!("could not draw: {e}"));
+    write_atomic_with(&png, |tmp| {
+        figure
+            .draw(BitMapBackend::new(tmp, size).into_drawing_area())
+            .map_err(|e| fail(&png, e))
+    })?;
+    let mut text = String::new();
     figure
-        .draw(BitMapBackend::new(&png, size).into_drawing_area())
-        .map_err(|e| fail(&png, e))?;
-    figure
-        .draw(SVGBackend::new(&svg, size).into_drawing_area())
-        .map_err(|e| fail(&svg, e))
+        .draw(SVGBackend::with_string(&mut text, size).into_drawing_area())
+        .map_err(|e| fail(&svg, e))?;
+    write_atomic(&svg, text.as_bytes())
 }

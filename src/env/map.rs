@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::paths::DistanceField;
-use crate::error::{Error, Result, read_text};
+use crate::error::{Error, Result, read_input};
 use crate::files::{fingerprint, normalize};
 
 /// A cell `[x, y]` = [column, row], 0-based, counting the outer wall (spec §1.1).
@@ -123,7 +123,7 @@ fn grid_lines(text: &str) -> Vec<&str> {
 impl Map {
     /// Reads and validates a map file.
     pub fn load(path: &Path) -> Result<Map> {
-        let text = read_text(path)?;
+        let text = read_input(path)?;
         let mut map = Map::parse(&text, &path.display().to_string())?;
         if let Some(table) = &map.start_table {
             let base = path.parent().unwrap_or(Path::new("."));

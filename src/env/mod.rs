@@ -12,4 +12,4 @@ pub use house::house;
 pub use map::{Map, Pos, Regions};
 pub use oracle::{Oracle, OracleSource};
 pub use paths::{DistanceField, distance_fields, redundant_steps, redundant_steps_code};
-pub use starts::StartSchedule;
+pub use starts::{StartSchedule, StartTable};

@@ -8,7 +8,16 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::map::{Map, Pos};
-use crate::error::{Error, Result, read_text};
+use crate::error::{Error, Result, read_input};
+
+/// A start table's text and where it was read (for errors). A run keeps the text: it is
+/// part of the run's identity, and its checkpoints carry a copy, so a run resumed or
+/// evaluated from anywhere uses the table it was trained with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartTable {
+    pub text: String,
+    pub origin: String,
+}
 
 /// Which start cells an iteration uses.
 #[derive(Clone, Debug)]
@@ -32,14 +41,18 @@ impl StartSchedule {
 
     /// Reads an authors' start table (`sxsy_*.txt`: one list per line, "x,y" pairs).
     pub fn load_table(map: &Map, path: &Path) -> Result<Self> {
-        let text = read_text(path)?;
+        Self::parse_table(map, &read_input(path)?, &path.display().to_string())
+    }
+
+    /// Parses the text of a start table; `origin` names it in errors.
+    pub fn parse_table(map: &Map, text: &str, origin: &str) -> Result<Self> {
         let mut lists = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let line = line.trim();
             if line.is_empty() || line.starts_with('#') {
                 continue;
             }
-            let at = || format!("{}: line {}", path.display(), i + 1);
+            let at = || format!("{origin}: line {}", i + 1);
             let mut list = Vec::new();
             for pair in line.split_whitespace() {
                 let parsed = pair
@@ -60,10 +73,7 @@ impl StartSchedule {
             lists.push(list);
         }
         if lists.is_empty() {
-            return Err(Error::invalid(
-                path.display().to_string(),
-                "no start lists in the table",
-            ));
+            return Err(Error::invalid(origin.to_string(), "no start lists in the table"));
         }
         Ok(StartSchedule::Table(lists))
     }

@@ -16,7 +16,9 @@ use crate::error::{Error, Result, read_text};
 use crate::files::{create_dir, write_atomic};
 use crate::iteration::Method;
 use crate::plot::PALETTE;
+use crate::provenance::{self, ExperimentRecord, FolderRun, Identity, RunRecord, changed_keys};
 use crate::runs::variant_of;
+use crate::train::stop_point;
 use stats::{Estimate, bootstrap, iqm, mean, moving_average};
 
 /// The curves of one finished (or partial) run.
@@ -24,6 +26,9 @@ use stats::{Estimate, bootstrap, iqm, mean, moving_average};
 pub struct RunData {
     pub dir: PathBuf,
     pub config: TrainConfig,
+    /// What made it: its identity and its map by content ([`crate::provenance`]).
+    pub record: RunRecord,
+    pub identity: Identity,
     /// The experiment variant the run belongs to, read from its folder name
     /// (`<method>-<variant>-e<E>-s<seed>`); None for runs of experiments without variants.
     pub variant: Option<String>,
@@ -137,9 +142,13 @@ pub fn parse_curves(text: &str, origin: &str) -> Result<Curves> {
     Ok(Curves { env_steps, redundant })
 }
 
-/// Reads one run folder (`config.toml` and `curves.csv`).
+/// Reads one run folder (`config.toml`, `run.toml` and `curves.csv`).
 pub fn load_run(dir: &Path) -> Result<RunData> {
-    let config = TrainConfig::load(&dir.join("config.toml"))?;
+    let FolderRun {
+        config,
+        record,
+        identity,
+    } = provenance::of_folder(dir)?;
     let path = dir.join("curves.csv");
     let Curves { env_steps, redundant } = parse_curves(&read_text(&path)?, &path.display().to_string())?;
     let name = dir.file_name().unwrap_or_default().to_string_lossy();
@@ -147,14 +156,39 @@ pub fn load_run(dir: &Path) -> Result<RunData> {
         dir: dir.to_path_buf(),
         variant: variant_of(&name, config.method, config.rollouts, config.seed),
         config,
+        record,
+        identity,
         env_steps,
         redundant,
     })
 }
 
+/// The runs of a report and what it must say about them.
+#[derive(Clone, Debug)]
+pub struct Found {
+    pub runs: Vec<RunData>,
+    /// Warnings for the reader: runs reached twice and counted once, cells of an experiment
+    /// missing or short of its iterations.
+    pub warnings: Vec<String>,
+}
+
+/// Whether a folder met while walking is a folder `--force` moved aside (`NAME.old-K`),
+/// a checkpoint, or a temporary: never runs of the experiment.
+fn skipped(dir: &Path) -> bool {
+    let name = dir.file_name().unwrap_or_default().to_string_lossy();
+    let moved_aside = name
+        .rsplit_once(".old-")
+        .is_some_and(|(_, k)| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()));
+    moved_aside || name.starts_with('.') || name.starts_with("checkpoint")
+}
+
 /// Every run folder under the given folders (a folder holding `curves.csv`, at any depth up
-/// to 3, so the folders of several shards merge into one report).
-pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<RunData>> {
+/// to 3, so the folders of several shards merge into one report), each counted once, all
+/// checked to be comparable: one map by content; each run once (the same run reached twice,
+/// through a copy or a link, counts once; two different runs of one method, E, variant and
+/// seed are refused); one set of settings per method × E × variant; every run of an
+/// experiment folder as its `cells.toml` records it. Errors name the folders and the keys.
+pub fn find_runs(dirs: &[PathBuf]) -> Result<Found> {
     fn walk(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
         if dir.join("curves.csv").is_file() && dir.join("config.toml").is_file() {
             out.push(dir.to_path_buf());
@@ -167,7 +201,7 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<RunData>> {
             let mut subs: Vec<PathBuf> = entries
                 .filter_map(|e| e.ok())
                 .map(|e| e.path())
-                .filter(|p| p.is_dir())
+                .filter(|p| p.is_dir() && !skipped(p))
                 .collect();
             subs.sort();
             for s in subs {
@@ -175,6 +209,7 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<RunData>> {
             }
         }
     }
+    let names = || dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ");
     let mut found = Vec::new();
     for d in dirs {
         if !d.is_dir() {
@@ -182,45 +217,195 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<RunData>> {
         }
         walk(d, 3, &mut found);
     }
-    found.sort();
-    found.dedup();
-    let runs: Vec<RunData> = found.iter().map(|d| load_run(d)).collect::<Result<_>>()?;
-    // One report is of one world: the same map (by name) and the same number of tasks.
-    let mut worlds: BTreeMap<(String, usize), Vec<String>> = BTreeMap::new();
-    for r in &runs {
-        let map = r
-            .config
-            .map
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        worlds
-            .entry((map, r.n_tasks()))
-            .or_default()
-            .push(r.dir.display().to_string());
+    // One folder reached by two paths (a link, `.` or `..`) is read once.
+    let mut seen = BTreeMap::new();
+    for d in found {
+        let canonical = std::fs::canonicalize(&d).map_err(|e| Error::io(&d, e))?;
+        seen.entry(canonical).or_insert(d);
     }
-    if worlds.len() > 1 {
-        let list: Vec<String> = worlds
-            .iter()
-            .map(|((map, n), dirs)| format!("map {map} with {n} tasks: {} runs (e.g. {})", dirs.len(), dirs[0]))
-            .collect();
-        let names: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+    let mut runs: Vec<RunData> = seen.values().map(|d| load_run(d)).collect::<Result<_>>()?;
+    runs.sort_by(|a, b| a.dir.cmp(&b.dir));
+    if runs.is_empty() {
         return Err(Error::invalid(
-            names.join(", "),
+            names(),
+            "no runs found (folders with config.toml and curves.csv)",
+        ));
+    }
+    // One report is of one world: one map by content, whatever its file is called.
+    let mut maps: BTreeMap<&str, Vec<&RunData>> = BTreeMap::new();
+    for r in &runs {
+        maps.entry(&r.record.map_hash).or_default().push(r);
+    }
+    if maps.len() > 1 {
+        let list: Vec<String> = maps
+            .iter()
+            .map(|(hash, rs)| {
+                format!(
+                    "map {} (hash {hash}): {} runs, e.g. {}",
+                    rs[0].record.map_name,
+                    rs.len(),
+                    rs[0].dir.display()
+                )
+            })
+            .collect();
+        return Err(Error::invalid(
+            names(),
             format!(
                 "runs of different maps cannot share a report; report them apart: {}",
                 list.join("; ")
             ),
         ));
     }
-    if runs.is_empty() {
-        let names: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
-        return Err(Error::invalid(
-            names.join(", "),
-            "no runs found (folders with config.toml and curves.csv)",
+    let mut warnings = Vec::new();
+    let runs = once_each(runs, &mut warnings)?;
+    same_settings_per_group(&runs)?;
+    for d in dirs {
+        as_recorded(d, &runs, &mut warnings)?;
+    }
+    Ok(Found { runs, warnings })
+}
+
+/// A run's cell: method, E, variant and seed.
+type CellKey = (Method, usize, Option<String>, u64);
+
+fn cell_key(r: &RunData) -> CellKey {
+    (r.config.method, r.config.rollouts, r.variant.clone(), r.config.seed)
+}
+
+/// Keeps one run per cell. Two folders of one identity whose curves agree (one is a copy of
+/// the other, or of an earlier stage of it) count once, the longer kept, with a warning;
+/// anything else in one cell is refused, naming both folders.
+fn once_each(runs: Vec<RunData>, warnings: &mut Vec<String>) -> Result<Vec<RunData>> {
+    let mut kept: BTreeMap<CellKey, RunData> = BTreeMap::new();
+    for r in runs {
+        let key = cell_key(&r);
+        let Some(other) = kept.get(&key) else {
+            kept.insert(key, r);
+            continue;
+        };
+        let both = format!("{} and {}", other.dir.display(), r.dir.display());
+        if other.identity.id != r.identity.id {
+            return Err(Error::invalid(
+                both,
+                format!(
+                    "two different runs of {} E = {} seed {}{}: {}; a report counts each cell once: report them apart",
+                    r.config.method,
+                    r.config.rollouts,
+                    r.config.seed,
+                    r.variant.as_ref().map_or(String::new(), |v| format!(" variant {v}")),
+                    changed_keys(&other.identity.settings, &r.identity.settings).join(", ")
+                ),
+            ));
+        }
+        let n = other.env_steps.len().min(r.env_steps.len());
+        let agree = other.env_steps[..n] == r.env_steps[..n]
+            && other.redundant.iter().zip(&r.redundant).all(|(a, b)| a[..n] == b[..n]);
+        if !agree {
+            return Err(Error::invalid(
+                both,
+                "the same run (one identity) with curves that differ: one of them was not trained by this sef on this machine and backend, or its files were changed; report them apart",
+            ));
+        }
+        let (keep, drop) = if r.env_steps.len() > other.env_steps.len() {
+            (r, other.clone())
+        } else {
+            (other.clone(), r)
+        };
+        warnings.push(format!(
+            "{} and {} are the same run; counted once ({})",
+            keep.dir.display(),
+            drop.dir.display(),
+            keep.dir.display()
+        ));
+        kept.insert(key, keep);
+    }
+    let mut runs: Vec<RunData> = kept.into_values().collect();
+    runs.sort_by(|a, b| a.dir.cmp(&b.dir));
+    Ok(runs)
+}
+
+/// Refuses a group (method × E × variant) whose runs differ in anything but their seed:
+/// averaging over them would mix settings.
+fn same_settings_per_group(runs: &[RunData]) -> Result<()> {
+    let mut first: BTreeMap<(Method, usize, Option<String>), (&RunData, toml::Table)> = BTreeMap::new();
+    for r in runs {
+        let mut settings = r.identity.settings.clone();
+        settings.remove("seed");
+        let key = (r.config.method, r.config.rollouts, r.variant.clone());
+        match first.get(&key) {
+            None => {
+                first.insert(key, (r, settings));
+            }
+            Some((a, theirs)) if *theirs != settings => {
+                return Err(Error::invalid(
+                    format!("{} and {}", a.dir.display(), r.dir.display()),
+                    format!(
+                        "runs of {} E = {} with different settings cannot be averaged: {}; report them apart, or make them variants of one experiment",
+                        r.config.method,
+                        r.config.rollouts,
+                        changed_keys(theirs, &settings).join(", ")
+                    ),
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(())
+}
+
+/// Checks the runs in experiment folder `dir` against its record (`cells.toml`), if it has
+/// one: a run in a cell's folder must be that cell's run (refused otherwise, naming the
+/// keys), and every cell missing or short of the experiment's iterations is a warning.
+fn as_recorded(dir: &Path, runs: &[RunData], warnings: &mut Vec<String>) -> Result<()> {
+    let Some(record) = ExperimentRecord::load(dir)? else {
+        return Ok(());
+    };
+    let Ok(root) = std::fs::canonicalize(dir) else {
+        return Ok(());
+    };
+    let mut present = BTreeMap::new();
+    for r in runs {
+        let canonical = std::fs::canonicalize(&r.dir).map_err(|e| Error::io(&r.dir, e))?;
+        if canonical.parent() != Some(root.as_path()) {
+            continue;
+        }
+        let name = canonical.file_name().unwrap_or_default().to_string_lossy().into_owned();
+        if let Some(cell) = record.cells.get(&name) {
+            if cell.id != r.identity.id {
+                return Err(Error::invalid(
+                    r.dir.display().to_string(),
+                    format!(
+                        "is not the run {} records for it: {}; retrained by hand? move it out of the experiment folder, or rerun the cell",
+                        dir.join(crate::provenance::EXPERIMENT_RECORD).display(),
+                        changed_keys(&record.cell_settings(&name).unwrap_or_default(), &r.identity.settings)
+                            .join(", ")
+                    ),
+                ));
+            }
+            present.insert(name, r.env_steps.len());
+        }
+    }
+    let missing: Vec<String> = record
+        .cells
+        .keys()
+        .filter(|c| present.get(*c).is_none_or(|&n| n < record.iterations))
+        .map(|c| match present.get(c) {
+            Some(n) => format!("{c} ({n} of {} iterations)", record.iterations),
+            None => format!("{c} (not run)"),
+        })
+        .collect();
+    if !missing.is_empty() {
+        let shown: Vec<&str> = missing.iter().take(12).map(String::as_str).collect();
+        warnings.push(format!(
+            "the grid of {} is incomplete: {} of {} cells missing or short: {}{}",
+            dir.display(),
+            missing.len(),
+            record.cells.len(),
+            shown.join(", "),
+            if missing.len() > shown.len() { ", ..." } else { "" }
         ));
     }
-    Ok(runs)
+    Ok(())
 }
 
 /// Runs grouped by (rollouts, method, variant), seeds inside, all cut to their common length.
@@ -366,6 +551,8 @@ pub struct ReportOptions {
     pub title: String,
     /// Text of the experiment config, quoted in report.md.
     pub config_text: Option<String>,
+    /// Warnings about the runs ([`Found::warnings`]), listed at the top of report.md.
+    pub warnings: Vec<String>,
 }
 
 /// The map of a run: the checkpoint's copy, else the config's path.
@@ -396,12 +583,20 @@ pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resul
         map.name,
         map.hash()
     );
+    if !opts.warnings.is_empty() {
+        writeln!(md, "**Warnings**\n").unwrap();
+        for w in &opts.warnings {
+            writeln!(md, "- {w}").unwrap();
+        }
+        writeln!(md).unwrap();
+    }
     let mut variants: Vec<Option<String>> = runs.iter().map(|r| r.variant.clone()).collect();
     variants.sort();
     variants.dedup();
     writeln!(md, "## Learning curves\n\nRows: episodes per task per iteration (E); columns: the average over tasks and each task. Mean over seeds of the paper's moving average (±5 iterations), shaded: 95% percentile-bootstrap interval over seeds. Redundant steps = actions taken + remaining distance − start distance (0 when optimal).\n").unwrap();
     // One figure with a curve per method × variant while the palette tells them apart, one
     // figure per variant beyond that.
+    stop_point("the report")?;
     if figures::curves_per_panel(&groups) <= PALETTE.len() {
         figures::learning_curves(&groups, &out.join("curves"), &opts.title)?;
         files.push("curves.png".into());
@@ -411,6 +606,7 @@ pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resul
             let name = format!("curves{}", suffix(v));
             let of_variant: Vec<RunData> = runs.iter().filter(|r| &r.variant == v).cloned().collect();
             let title = format!("{}: {}", opts.title, v.as_deref().unwrap_or("no variant"));
+            stop_point("the report")?;
             figures::learning_curves(&group(&of_variant), &out.join(&name), &title)?;
             writeln!(md, "![learning curves, {title}]({name}.png)\n").unwrap();
             files.push(format!("{name}.png"));
@@ -423,6 +619,7 @@ pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resul
     )
     .unwrap();
     for v in &variants {
+        stop_point("the report")?;
         let of_variant: Vec<&RunData> = runs.iter().filter(|r| &r.variant == v).collect();
         z_sections(&of_variant, v, &map, opts, out, &mut md, &mut files)?;
     }
@@ -498,6 +695,7 @@ fn z_sections(
     let labelled: Vec<(usize, &figures::ZMaps)> =
         z_runs.iter().zip(&all).map(|(r, z)| (r.config.rollouts, z)).collect();
     let name = format!("z_agreement{sfx}");
+    stop_point("the report")?;
     figures::agreement(&labelled, map, &oracle, &out.join(&name))?;
     write_atomic(
         &out.join(format!("{name}.csv")),

@@ -2,8 +2,8 @@
 //! counters and curves, the map text and the config; written to a temporary folder and
 //! renamed into place.
 //!
-//! Layout of `checkpoint/`: `meta.json`, `map.toml`, `curves.csv`, `zmaps.csv`,
-//! `nets/<name>.bpk`, `optim/<name>.bpk`.
+//! Layout of `checkpoint/`: `meta.json`, `map.toml`, `starts.txt` (runs with a start table),
+//! `curves.csv`, `zmaps.csv`, `nets/<name>.bpk`, `optim/<name>.bpk`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -16,16 +16,20 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::{Run, stream};
+use crate::env::StartTable;
 use crate::agent::Agent;
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::env::Map;
 use crate::error::{Error, Result, read_text};
-use crate::files::{create_dir, fingerprint, previous, replace_dir, write_atomic};
+use crate::files::{Staged, create_dir, fingerprint, previous, replace_dir, swap_dir, write_atomic};
+use crate::provenance::RUN_RECORD;
 use crate::iteration::Method;
 
-/// Bumped whenever the layout changes; newer checkpoints are refused, not misread.
-pub const FORMAT_VERSION: u32 = 1;
+/// Bumped whenever the layout changes; newer checkpoints are refused, not misread. Format 2
+/// carries the start table (`starts.txt`); format 1 checkpoints still load, reading the
+/// table from the path their map names.
+pub const FORMAT_VERSION: u32 = 2;
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -109,10 +113,56 @@ pub fn save(run: &Run, dir: &Path) -> Result<()> {
     write(files(run, true), dir)
 }
 
-/// Writes a model for shipping: the networks in half precision, the map, config and curves,
-/// no optimizer state (a few MB; evaluates, draws, but does not resume).
-pub fn export(run: &Run, dir: &Path) -> Result<()> {
-    write(files(run, false), dir)
+/// Writes a model for shipping into folder `out`: `checkpoint/` with the networks in half
+/// precision, the map, start table and curves, no optimizer state (a few MB; evaluates,
+/// draws, but does not resume), beside the run's `config.toml` and `run.toml`. `out` must
+/// be new, empty or an earlier export, which is replaced whole; anything else (a run, the
+/// exported one included, or other files) is refused. Staged beside `out` and moved into
+/// place, so an interrupted export leaves `out` as it was.
+pub fn export(run: &Run, out: &Path) -> Result<()> {
+    if out.exists() {
+        let entries: Vec<String> = std::fs::read_dir(out)
+            .map_err(|e| Error::io(out, e))?
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        if !entries.is_empty() && !is_export(out, &entries) {
+            let what = if entries.iter().any(|e| e == "curves.csv") || resolve(out).is_ok_and(|c| is_training(&c)) {
+                "holds a run"
+            } else {
+                "holds files that are not a model export"
+            };
+            return Err(Error::invalid(
+                out.display().to_string(),
+                format!("{what}; an export writes only into a new or empty folder or over an earlier export: choose another --out"),
+            ));
+        }
+    }
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        create_dir(parent)?;
+    }
+    let staged = Staged::beside(out)?;
+    let dir = staged.path();
+    create_dir(&dir.join("checkpoint"))?;
+    write_files(files(run, false), &dir.join("checkpoint"))?;
+    write_atomic(&dir.join("config.toml"), run.config.to_toml().as_bytes())?;
+    write_atomic(&dir.join(RUN_RECORD), run.record().to_toml().as_bytes())?;
+    swap_dir(staged, out)
+}
+
+/// Whether folder `dir`, holding `entries`, is a model export: a config, a record and a
+/// checkpoint without optimizer state, nothing else.
+fn is_export(dir: &Path, entries: &[String]) -> bool {
+    entries.iter().all(|e| ["config.toml", RUN_RECORD, "checkpoint"].contains(&e.as_str()))
+        && resolve(dir).is_ok_and(|c| !is_training(&c))
+}
+
+/// Whether the checkpoint in `dir` holds optimizer state (a training checkpoint).
+fn is_training(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("meta.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_none_or(|m| m.get("optimizer_state").and_then(|v| v.as_bool()) != Some(false))
 }
 
 /// A checkpoint's files, serialised, for [`write`] to write later (on another thread while
@@ -148,6 +198,7 @@ fn files(run: &Run, optimizer_state: bool) -> impl Iterator<Item = Result<File>>
         optimizer_state,
         files: [("curves.csv", &curves), ("zmaps.csv", &zmaps)]
             .into_iter()
+            .chain(run.start_table.as_ref().map(|t| (STARTS, &t.text)))
             .map(|(name, text)| (name.to_string(), Stamp::of(text)))
             .collect(),
     };
@@ -172,12 +223,16 @@ fn files(run: &Run, optimizer_state: bool) -> impl Iterator<Item = Result<File>>
         std::iter::once(net()).chain(optim.map(|f| f()))
     });
     let json = serde_json::to_string_pretty(&meta).expect("meta serializes");
+    let table = run.start_table.as_ref().map(|t| (STARTS, t.text.clone()));
     let texts = [
         ("map.toml", run.map.source.clone()),
         ("curves.csv", curves),
         ("zmaps.csv", zmaps),
-        ("meta.json", json),
-    ];
+    ]
+    .into_iter()
+    .chain(table)
+    // meta.json last: a folder with it is complete.
+    .chain([("meta.json", json)]);
     nets.chain(texts.map(|(name, text)| Ok((name.to_string(), Bytes::from_bytes_vec(text.into_bytes())))))
 }
 
@@ -185,23 +240,25 @@ fn files(run: &Run, optimizer_state: bool) -> impl Iterator<Item = Result<File>>
 /// checkpoint it replaces as `checkpoint.prev`): `dir` or its previous is complete at every
 /// instant.
 pub fn write(files: impl IntoIterator<Item = Result<File>>, dir: &Path) -> Result<()> {
-    let staged = dir.with_file_name(format!(
-        ".{}.staged",
-        dir.file_name().and_then(|n| n.to_str()).unwrap_or("checkpoint")
-    ));
-    if staged.exists() {
-        std::fs::remove_dir_all(&staged).map_err(|e| Error::io(&staged, e))?;
-    }
-    create_dir(&staged)?;
+    let staged = Staged::beside(dir)?;
+    write_files(files, staged.path())?;
+    replace_dir(staged, dir)
+}
+
+/// The start table's copy in a checkpoint.
+const STARTS: &str = "starts.txt";
+
+/// Writes `files` into folder `dir`, each atomically.
+fn write_files(files: impl IntoIterator<Item = Result<File>>, dir: &Path) -> Result<()> {
     for file in files {
         let (name, bytes) = file?;
-        let path = staged.join(&name);
+        let path = dir.join(&name);
         if let Some(folder) = path.parent().filter(|f| !f.is_dir()) {
             create_dir(folder)?;
         }
         write_atomic(&path, &bytes)?;
     }
-    replace_dir(&staged, dir)
+    Ok(())
 }
 
 /// Iterations completed by the checkpoint in `dir`, if it holds a readable one.
@@ -277,6 +334,16 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
     if let Some(table) = map.start_table.take() {
         map.start_table = Some(meta.config.map.parent().unwrap_or(Path::new(".")).join(table));
     }
+    // The table the run trained with: the checkpoint's copy (format 2), else the file its
+    // map names (format 1, which kept none).
+    let start_table = if dir.join(STARTS).is_file() {
+        Some(StartTable {
+            text: read_stamped(&dir, STARTS, &meta.files)?,
+            origin: dir.join(STARTS).display().to_string(),
+        })
+    } else {
+        meta.config.start_table(&map)?
+    };
     let mut config = meta.config;
     if let Some(b) = backend {
         config.backend = b;
@@ -320,7 +387,7 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
             )
         })?;
     }
-    let mut run = Run::with_agent(config, map, agent)?;
+    let mut run = Run::with_agent(config, map, agent, start_table)?;
     run.resumable = meta.optimizer_state;
     run.iteration = meta.iteration;
     run.env_steps = meta.env_steps;

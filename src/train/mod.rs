@@ -14,9 +14,11 @@ use rand_chacha::ChaCha8Rng;
 use crate::agent::{Agent, memory_estimate};
 use crate::config::{Starts, TrainConfig};
 use crate::cpu::on_busy_pool;
-use crate::env::{DistanceField, Map, Oracle, StartSchedule, distance_fields};
+use crate::env::{DistanceField, Map, Oracle, StartSchedule, StartTable, distance_fields};
 use crate::error::{Error, Result};
-use crate::files::{lock_folder, write_atomic};
+use crate::backend::Backend;
+use crate::files::{FolderLock, lock_folder, move_aside, write_atomic};
+use crate::provenance::{Identity, RUN_RECORD, RunRecord, changed_keys};
 use crate::iteration::{IterationLog, Method, Streams, World, iterate};
 use crate::losses::Layout;
 use crate::sharing::z::pairs;
@@ -27,6 +29,15 @@ pub static STOP: AtomicBool = AtomicBool::new(false);
 /// Whether a stop was requested.
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::Relaxed)
+}
+
+/// A point where work that writes nothing half-done may stop: `Interrupted` once a stop was
+/// requested, saying what `doing` was (e.g. "the report").
+pub fn stop_point(doing: &str) -> Result<()> {
+    if stop_requested() {
+        return Err(Error::Interrupted(format!("{doing} stopped; every file it wrote is complete")));
+    }
+    Ok(())
 }
 
 /// Writes each table into `out` atomically.
@@ -100,6 +111,8 @@ pub struct Run {
     pub agent: Agent,
     pub actions: ChaCha8Rng,
     pub shares: ChaCha8Rng,
+    /// The start table's text (`starts = "table"`).
+    pub start_table: Option<StartTable>,
     /// Completed iterations.
     pub iteration: usize,
     /// Cumulative transitions over all tasks (the paper's x-axis).
@@ -117,30 +130,62 @@ pub struct Run {
     pub layout: Layout,
 }
 
-/// The start schedule `config` asks for on `map` (spec §1.4): seeded, or the map's table.
-pub fn start_schedule(config: &TrainConfig, map: &Map) -> Result<StartSchedule> {
-    Ok(match config.starts {
-        Starts::Seeded => StartSchedule::seeded(map, config.seed),
-        Starts::Table => {
-            let path = map.start_table.as_ref().ok_or_else(|| {
-                Error::invalid(
-                    "config field `starts`",
-                    format!("map {} names no start_table; use \"seeded\"", map.name),
-                )
-            })?;
-            StartSchedule::load_table(map, path)?
+/// What a run of `config` needs of its world beyond the networks, checked before any network
+/// is made (and, for every cell of an experiment, before its first run trains): the oracle
+/// (a map without regions has none to read), the start schedule (spec §1.4) and that it has
+/// starts for `rollouts` episodes, and a second task for Z.
+pub fn world_parts(
+    config: &TrainConfig,
+    map: &Map,
+    fields: &[DistanceField],
+    table: Option<&StartTable>,
+) -> Result<(Option<Oracle>, StartSchedule)> {
+    if config.method == Method::Z && map.n_tasks() < 2 {
+        return Err(Error::invalid(
+            "config field `method`",
+            format!("z learns when to share between tasks, and map {} has one task", map.name),
+        ));
+    }
+    let oracle = match config.method {
+        Method::Oracle => Some(Oracle::new(map, fields, config.oracle).ok_or_else(|| {
+            Error::invalid(
+                "config field `oracle`",
+                format!("map {} has no regions; use \"auto\" or \"computed\"", map.name),
+            )
+        })?),
+        _ => None,
+    };
+    let starts = match (config.starts, table) {
+        (Starts::Table, Some(t)) => StartSchedule::parse_table(map, &t.text, &t.origin)?,
+        (Starts::Table, None) => {
+            return Err(Error::invalid(
+                "config field `starts`",
+                format!("no start table read for map {}", map.name),
+            ));
         }
-    })
+        (Starts::Seeded, _) => StartSchedule::seeded(map, config.seed),
+    };
+    if config.rollouts > starts.max_episodes() {
+        return Err(Error::invalid(
+            "config field `rollouts`",
+            format!(
+                "the start table has {} starts per iteration, fewer than rollouts = {}",
+                starts.max_episodes(),
+                config.rollouts
+            ),
+        ));
+    }
+    Ok((oracle, starts))
 }
 
-/// Makes `out` ready for a fresh run. A folder that holds a run (its config or a checkpoint)
-/// is refused, with the command that continues it, unless `force`, which moves that run
-/// aside to `out.old-K` (nothing is deleted) and returns where it went.
-pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<Option<PathBuf>> {
+/// Makes `out` ready for a fresh run and locks it. A folder that holds a run (its config or
+/// a checkpoint) is refused, with the command that continues it, unless `force`, which moves
+/// that run aside to `out.old-K` (nothing is deleted) and says where it went.
+pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<(FolderLock, Option<PathBuf>)> {
     let lock = lock_folder(out)?;
     let holds_run = out.join("config.toml").exists() || checkpoint::resolve(out).is_ok();
     if !holds_run {
-        return Ok(None);
+        return Ok((lock, None));
     }
     let d = out.display();
     if !force {
@@ -151,32 +196,125 @@ pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<Option<PathBuf>> {
             ),
         ));
     }
-    let aside = (1..)
-        .map(|k| PathBuf::from(format!("{d}.old-{k}")))
-        .find(|p| !p.exists())
-        .expect("a free name");
     // Renamed with its lock: the fresh run makes and locks a new folder.
-    std::fs::rename(out, &aside).map_err(|e| Error::io(out, e))?;
+    let aside = move_aside(out)?;
     drop(lock);
-    Ok(Some(aside))
+    Ok((lock_folder(out)?, Some(aside)))
 }
 
-/// Refuses networks too large for this machine's memory, before any is allocated.
+/// Locks run folder `dir` and loads its run from the latest checkpoint, to train on. The
+/// folder's `config.toml` may change what does not change results (`iterations`, never
+/// below those completed; `backend`: the CPU backends give the same bits; `checkpoint_every`),
+/// and so may `iterations` and `backend` here, after it. An edit of anything else is refused,
+/// naming the keys: a run continues only with the settings it was trained with.
+pub fn resume(dir: &Path, iterations: Option<usize>, backend: Option<Backend>) -> Result<(Run, FolderLock)> {
+    let lock = lock_folder(dir)?;
+    let run = resume_in(&lock, iterations, backend)?;
+    Ok((run, lock))
+}
+
+/// [`resume`] from a run folder the caller has locked.
+pub fn resume_in(folder: &FolderLock, iterations: Option<usize>, backend: Option<Backend>) -> Result<Run> {
+    let dir = folder.path();
+    let mut run = checkpoint::load(dir)?;
+    let at = format!("{} (checkpoint at iteration {})", dir.display(), run.iteration);
+    let trained = run.identity();
+    let config_path = dir.join("config.toml");
+    let mut config = run.config.clone();
+    if config_path.is_file() {
+        let on_disk = TrainConfig::load(&config_path)?;
+        let edited = Identity::of(
+            &on_disk,
+            &run.map.hash(),
+            run.start_table.as_ref().map(|t| t.text.as_str()),
+        );
+        let changed = changed_keys(&trained.settings, &edited.settings);
+        if !changed.is_empty() {
+            return Err(Error::invalid(
+                config_path.display().to_string(),
+                format!(
+                    "edited since the checkpoint of {at}: {}; a run continues only with the settings it was trained with: undo the edit, or train a new run from it (`sef train --config {} --out NEW`)",
+                    changed.join(", "),
+                    config_path.display()
+                ),
+            ));
+        }
+        config.iterations = on_disk.iterations;
+        config.backend = on_disk.backend;
+        config.checkpoint_every = on_disk.checkpoint_every;
+    }
+    if let Some(record) = RunRecord::load(dir)?
+        && record.id != trained.id
+    {
+        return Err(Error::invalid(
+            dir.join(RUN_RECORD).display().to_string(),
+            format!(
+                "records run {} but the checkpoint of {at} is run {}: the folder holds files of different runs",
+                record.id, trained.id
+            ),
+        ));
+    }
+    config.iterations = iterations.unwrap_or(config.iterations);
+    config.backend = backend.unwrap_or(config.backend);
+    if config.iterations < run.iteration {
+        return Err(Error::invalid(
+            "iterations",
+            format!(
+                "{} is fewer than the {} iterations {at} has completed",
+                config.iterations, run.iteration
+            ),
+        ));
+    }
+    config.validate()?;
+    if config.backend != run.config.backend {
+        // The networks move to the new backend's device.
+        run = checkpoint::load_with(dir, Some(config.backend))?;
+    }
+    run.config = config;
+    Ok(run)
+}
+
+/// About how many bytes an iteration's episodes and the batches made from them can take at
+/// most: every task's E episodes running to `max_steps`, each transition held as an episode
+/// step (20 bytes), a training sample (24), its return and advantage (8) and, with sharing,
+/// an entry of every task's policy batch (24 each, the most sharing can make) and Z's
+/// samples (24).
+fn episode_estimate(config: &TrainConfig, map: &Map) -> f64 {
+    let n = map.n_tasks() as f64;
+    let transitions = n * config.rollouts as f64 * config.max_steps as f64;
+    let per_transition = match config.method {
+        Method::Independent | Method::Compound => 52.0,
+        Method::Oracle | Method::Z => 76.0 + 24.0 * n,
+    };
+    transitions * per_transition
+}
+
+/// Refuses runs too large for this machine's memory, before anything is allocated: the
+/// networks ([`memory_estimate`]) and the episodes at their longest ([`episode_estimate`]).
 fn check_memory(config: &TrainConfig, map: &Map) -> Result<()> {
-    let need = memory_estimate(
+    let nets = memory_estimate(
         map,
         config.method == Method::Compound,
         config.method == Method::Z,
         &config.hidden,
     );
+    let episodes = episode_estimate(config, map);
     match total_memory() {
-        Some(have) if need > have => Err(Error::invalid(
-            "config field `hidden`",
+        Some(have) if nets + episodes > have => Err(Error::invalid(
+            if nets > episodes {
+                "config field `hidden`"
+            } else {
+                "config fields `max_steps` and `rollouts`"
+            },
             format!(
-                "networks of hidden widths {:?} on map {} need about {:.1} GB to train, more than this machine's {:.1} GB of memory",
-                config.hidden,
+                "on map {} the networks of hidden widths {:?} need about {:.1} GB to train and {} tasks × {} episodes of up to {} steps about {:.1} GB, more than this machine's {:.1} GB of memory",
                 map.name,
-                need / 1e9,
+                config.hidden,
+                nets / 1e9,
+                map.n_tasks(),
+                config.rollouts,
+                config.max_steps,
+                episodes / 1e9,
                 have / 1e9
             ),
         )),
@@ -210,6 +348,9 @@ impl Run {
     /// `config.map` only names it. Validates the config first.
     pub fn on_map(config: TrainConfig, map: Map) -> Result<Run> {
         config.validate()?;
+        let table = config.start_table(&map)?;
+        // The world first: its errors name the config's fields, and cost no network.
+        world_parts(&config, &map, &distance_fields(&map), table.as_ref())?;
         check_memory(&config, &map)?;
         let agent = Agent::new(
             &map,
@@ -219,32 +360,14 @@ impl Run {
             &config.backend.device()?,
             &mut stream(config.seed, INIT_STREAM),
         );
-        Run::with_agent(config, map, agent)
+        Run::with_agent(config, map, agent, table)
     }
 
-    /// A run at iteration 0 around given networks (also the base a checkpoint loads into).
-    pub fn with_agent(config: TrainConfig, map: Map, agent: Agent) -> Result<Run> {
+    /// A run at iteration 0 around given networks, with its start table (also the base a
+    /// checkpoint loads into).
+    pub fn with_agent(config: TrainConfig, map: Map, agent: Agent, start_table: Option<StartTable>) -> Result<Run> {
         let fields = distance_fields(&map);
-        let oracle = match config.method {
-            Method::Oracle => Some(Oracle::new(&map, &fields, config.oracle).ok_or_else(|| {
-                Error::invalid(
-                    "config field `oracle`",
-                    format!("map {} has no regions; use \"auto\" or \"computed\"", map.name),
-                )
-            })?),
-            _ => None,
-        };
-        let starts = start_schedule(&config, &map)?;
-        if config.rollouts > starts.max_episodes() {
-            return Err(Error::invalid(
-                "config field `rollouts`",
-                format!(
-                    "the start table has {} starts per iteration, fewer than rollouts = {}",
-                    starts.max_episodes(),
-                    config.rollouts
-                ),
-            ));
-        }
+        let (oracle, starts) = world_parts(&config, &map, &fields, start_table.as_ref())?;
         Ok(Run {
             actions: stream(config.seed, ACTION_STREAM),
             shares: stream(config.seed, SHARE_STREAM),
@@ -253,6 +376,7 @@ impl Run {
             fields,
             oracle,
             starts,
+            start_table,
             agent,
             iteration: 0,
             env_steps: 0,
@@ -261,6 +385,25 @@ impl Run {
             resumable: true,
             layout: Layout::PerRow,
         })
+    }
+
+    /// What makes this run's results ([`Identity`]).
+    pub fn identity(&self) -> Identity {
+        Identity::of(
+            &self.config,
+            &self.map.hash(),
+            self.start_table.as_ref().map(|t| t.text.as_str()),
+        )
+    }
+
+    /// The run's `run.toml`.
+    pub fn record(&self) -> RunRecord {
+        RunRecord::new(
+            &self.identity(),
+            &self.map,
+            self.start_table.as_ref().map(|t| t.text.as_str()),
+            &self.config,
+        )
     }
 
     pub fn done(&self) -> bool {
@@ -336,9 +479,15 @@ impl Run {
         checkpoint::save(self, &out.join("checkpoint"))
     }
 
-    /// The run's tables as a save writes them beside its checkpoint.
+    /// The run's files as a save writes them beside its checkpoint: its config and identity
+    /// (as of this checkpoint: a resume that trains further or elsewhere rewrites them here),
+    /// its curves and Z maps.
     fn tables(&self) -> Vec<(&'static str, String)> {
-        let mut tables = vec![("curves.csv", self.curves_csv())];
+        let mut tables = vec![
+            ("config.toml", self.config.to_toml()),
+            (RUN_RECORD, self.record().to_toml()),
+            ("curves.csv", self.curves_csv()),
+        ];
         if self.config.method == Method::Z {
             tables.push(("zmaps.csv", self.zmaps_csv()));
         }
@@ -354,7 +503,18 @@ impl Run {
     /// switches against 12,500). The pool's other threads poll for work meanwhile
     /// ([`on_busy_pool`]): train one run per pool.
     pub fn train(&mut self, out: &Path, on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send)) -> Result<()> {
-        on_busy_pool(|| self.train_here(out, on_iteration))
+        let folder = lock_folder(out)?;
+        self.train_in(&folder, on_iteration)
+    }
+
+    /// [`Run::train`] into a folder the caller has locked (before loading the run from it,
+    /// so no other process can train it meanwhile).
+    pub fn train_in(
+        &mut self,
+        folder: &FolderLock,
+        on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send),
+    ) -> Result<()> {
+        on_busy_pool(|| self.train_here(folder.path(), on_iteration))
     }
 
     fn train_here(&mut self, out: &Path, on_iteration: &mut (dyn FnMut(&Run, &IterationLog) + Send)) -> Result<()> {
@@ -364,8 +524,11 @@ impl Run {
                 "this is a model export without optimizer state: it evaluates but cannot resume training",
             ));
         }
-        let _lock = lock_folder(out)?;
-        write_atomic(&out.join("config.toml"), self.config.to_toml().as_bytes())?;
+        if self.iteration == 0 {
+            // A fresh run's folder says what it is from the start; a resumed run's files
+            // change with its next checkpoint, so they always describe one.
+            write_tables(out, self.tables()[..2].to_vec())?;
+        }
         let mut writer = Writer::default();
         let trained = self.train_loop(out, on_iteration, &mut writer);
         // The lock is held until the last save is on disk, whatever ended the loop.
@@ -400,7 +563,7 @@ impl Run {
     }
 
     /// [`Run::train`] with a progress bar (iteration, steps/s, mean redundant steps, ETA).
-    pub fn train_with_progress(&mut self, out: &Path, show: bool) -> Result<()> {
+    pub fn train_with_progress(&mut self, folder: &FolderLock, show: bool) -> Result<()> {
         let bar = if show {
             ProgressBar::new(self.config.iterations as u64)
         } else {
@@ -415,7 +578,7 @@ impl Run {
         bar.set_position(self.iteration as u64);
         let start = Instant::now();
         let steps_at_start = self.env_steps;
-        let result = self.train(out, &mut |run, log| {
+        let result = self.train_in(folder, &mut |run, log| {
             let redundant = log.tasks.iter().map(|t| t.stats.redundant_steps).sum::<f32>() / log.tasks.len() as f32;
             let rate = (run.env_steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
             bar.set_message(format!("{rate:.0} steps/s  redundant {redundant:.2}"));

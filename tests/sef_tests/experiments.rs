@@ -88,11 +88,11 @@ fn experiment_runs_resumes_and_reports() {
     let cfg = tiny();
     // Shard 0 of 2 first: only its cells run.
     let ran = experiment::run(&cfg, &out, 2, Shard { index: 0, count: 2 }, false).unwrap();
-    assert_eq!(ran.len(), 4);
+    assert_eq!(ran.done.len(), 4);
     // Then the whole grid: the shard's cells are complete and are not run again.
     let ran_all = experiment::run(&cfg, &out, 2, Shard::ALL, false).unwrap();
-    assert_eq!(ran_all.len(), 4);
-    assert!(ran.iter().all(|c| !ran_all.contains(c)));
+    assert_eq!(ran_all.done.len(), 4);
+    assert!(ran.done.iter().all(|c| !ran_all.done.contains(c)));
     // An interrupted cell (checkpoint at iteration 4 of 6) is resumed to the same result.
     let cell = out.join("z-e3-s2");
     let complete = std::fs::read_to_string(cell.join("curves.csv")).unwrap();
@@ -123,13 +123,13 @@ fn experiment_runs_resumes_and_reports() {
     });
     std::fs::write(&meta_path, meta.to_string()).unwrap();
     let again = experiment::run(&cfg, &out, 1, Shard::ALL, false).unwrap();
-    assert_eq!(again, vec!["z-e3-s2".to_string()]);
+    assert_eq!(again.done, vec!["z-e3-s2".to_string()]);
     let resumed = std::fs::read_to_string(cell.join("curves.csv")).unwrap();
     assert!(resumed.lines().nth(1).unwrap().contains(",999,"), "{resumed}");
     let unmark = |t: &str| t.lines().skip(2).collect::<Vec<_>>().join("\n");
     assert_eq!(unmark(&resumed), unmark(&complete));
     // The report has every figure and table.
-    let files = experiment::report(std::slice::from_ref(&out), &out).unwrap();
+    let files = experiment::report(std::slice::from_ref(&out), &out).unwrap().files;
     for f in [
         "summary.csv",
         "summary.md",
@@ -316,6 +316,7 @@ fn variant_experiments_resume_and_merge_shards_into_one_report() {
     assert_eq!(
         experiment::run(&cfg, &a, 2, Shard { index: 0, count: 2 }, false)
             .unwrap()
+            .done
             .len(),
         4
     );
@@ -324,6 +325,7 @@ fn variant_experiments_resume_and_merge_shards_into_one_report() {
     assert_eq!(
         experiment::run(&cfg, &b, 2, Shard { index: 1, count: 2 }, false)
             .unwrap()
+            .done
             .len(),
         4
     );
@@ -337,11 +339,11 @@ fn variant_experiments_resume_and_merge_shards_into_one_report() {
     partial.save(&cell).unwrap();
     std::fs::write(cell.join("config.toml"), partial.config.to_toml()).unwrap();
     let again = experiment::run(&cfg, &b, 1, Shard { index: 1, count: 2 }, false).unwrap();
-    assert_eq!(again, vec!["z-zc01-e2-s2".to_string()]);
+    assert_eq!(again.done, vec!["z-zc01-e2-s2".to_string()]);
     assert_eq!(std::fs::read_to_string(cell.join("curves.csv")).unwrap(), complete);
     // The shards' report: one row per method × variant, both seeds in each.
     let out = dir.path().join("report");
-    let files = experiment::report(&[a, b], &out).unwrap();
+    let files = experiment::report(&[a, b], &out).unwrap().files;
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let rows: Vec<Vec<&str>> = summary.lines().skip(1).map(|l| l.split(',').collect()).collect();
     let keys: Vec<(&str, &str, &str)> = rows.iter().map(|r| (r[0], r[1], r[3])).collect();
@@ -392,7 +394,7 @@ fn many_variants_get_one_curves_figure_each() {
     };
     experiment::run(&cfg, dir.path(), 2, Shard::ALL, false).unwrap();
     // 2 methods × 5 variants = 10 curves, more than the palette tells apart.
-    let files = experiment::report(&[dir.path().to_path_buf()], dir.path()).unwrap();
+    let files = experiment::report(&[dir.path().to_path_buf()], dir.path()).unwrap().files;
     assert!(!files.contains(&"curves.png".to_string()), "{files:?}");
     for i in 1..=5 {
         let f = format!("curves_zc{i}.png");

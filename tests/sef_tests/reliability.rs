@@ -178,7 +178,7 @@ fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
         (
             vec!["train", "--config", "{dir}/huge.toml"],
             1,
-            "config field `hidden`: networks of hidden widths [100000, 100000] on map map1 need about",
+            "config field `hidden`: on map map1 the networks of hidden widths [100000, 100000] need about",
         ),
         (
             vec!["--threads", "0", "train"],

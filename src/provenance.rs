@@ -1,0 +1,274 @@
+//! Provenance: what made a result. A run's identity is its resolved train config, with the
+//! map and the start table by content, less the keys that only say where, how fast or how
+//! long it runs; two runs with one identity give the same curves bit for bit (to the
+//! shorter's length). Every run folder records its identity (`run.toml`), and an experiment
+//! folder records each of its cells' (`cells.toml`), so a rerun with other settings, a
+//! hand-edited config or a copied folder is caught instead of averaged in.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Starts, TrainConfig};
+use crate::env::Map;
+use crate::error::{Error, Result, read_input};
+use crate::files::fingerprint;
+
+/// Train-config keys that are not part of a run's identity: `map` (a path; the map's content
+/// stands in its place), `iterations` (a run trained further continues the same curves),
+/// and `backend` and `checkpoint_every`, which change where and how often, not what (the CPU
+/// backends give the same bits; `tests` check it).
+pub const NOT_IDENTITY: [&str; 4] = ["map", "iterations", "backend", "checkpoint_every"];
+
+/// The name of a run folder's identity record.
+pub const RUN_RECORD: &str = "run.toml";
+
+/// A run's identity.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Identity {
+    /// A fingerprint of `settings`.
+    pub id: String,
+    /// The settings that decide the results: the config less [`NOT_IDENTITY`], with `map`
+    /// the map's content hash and, for `starts = "table"`, `start_table` the table's.
+    pub settings: toml::Table,
+}
+
+impl Identity {
+    /// The identity of a run of `config` on `map` (whose text `map_hash` fingerprints), with
+    /// start table text `table` (for `starts = "table"`).
+    pub fn of(config: &TrainConfig, map_hash: &str, table: Option<&str>) -> Identity {
+        let table_hash = table.map(|t| fingerprint(t.as_bytes()));
+        Identity::with_table_hash(config, map_hash, table_hash.as_deref())
+    }
+
+    /// [`Identity::of`] with the start table given by its hash.
+    pub fn with_table_hash(config: &TrainConfig, map_hash: &str, table_hash: Option<&str>) -> Identity {
+        let mut settings = toml::Table::try_from(config).expect("configs serialize");
+        for key in NOT_IDENTITY {
+            settings.remove(key);
+        }
+        settings.insert("map".into(), map_hash.into());
+        if config.starts == Starts::Table
+            && let Some(h) = table_hash
+        {
+            settings.insert("start_table".into(), h.into());
+        }
+        Identity {
+            id: fingerprint(toml::to_string(&settings).expect("tables serialize").as_bytes()),
+            settings,
+        }
+    }
+}
+
+/// Each key whose value differs between `old` and `new`, as `key: old -> new` (`(none)`
+/// for a key one side lacks), in key order.
+pub fn changed_keys(old: &toml::Table, new: &toml::Table) -> Vec<String> {
+    let mut keys: Vec<&String> = old.keys().chain(new.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    let show = |v: Option<&toml::Value>| v.map_or("(none)".to_string(), |v| v.to_string());
+    keys.into_iter()
+        .filter(|k| old.get(*k) != new.get(*k))
+        .map(|k| format!("{k}: {} -> {}", show(old.get(k)), show(new.get(k))))
+        .collect()
+}
+
+/// A run folder's record of what made it (`run.toml`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunRecord {
+    /// The run's identity ([`Identity::id`]).
+    pub id: String,
+    pub map_name: String,
+    /// Content hash of the map text the run trained on.
+    pub map_hash: String,
+    /// Content hash of its start table (`starts = "table"` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_table_hash: Option<String>,
+    /// The sef that trained it.
+    pub sef_version: String,
+}
+
+impl RunRecord {
+    pub fn new(identity: &Identity, map: &Map, table: Option<&str>, config: &TrainConfig) -> Self {
+        RunRecord {
+            id: identity.id.clone(),
+            map_name: map.name.clone(),
+            map_hash: map.hash(),
+            start_table_hash: table
+                .filter(|_| config.starts == Starts::Table)
+                .map(|t| fingerprint(t.as_bytes())),
+            sef_version: env!("CARGO_PKG_VERSION").to_string(),
+        }
+    }
+
+    pub fn to_toml(&self) -> String {
+        format!(
+            "# What made this run (written by sef; `sef report` and `sef train --resume` check it).\n{}",
+            toml::to_string(self).expect("records serialize")
+        )
+    }
+
+    /// Reads `dir/run.toml`, if the folder has one (runs of sef before it had none).
+    pub fn load(dir: &Path) -> Result<Option<Self>> {
+        let path = dir.join(RUN_RECORD);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        let text = read_input(&path)?;
+        toml::from_str(&text)
+            .map(Some)
+            .map_err(|e| Error::toml(&path.display().to_string(), "bad run record", &text, &e))
+    }
+
+    /// The identity of `config` with this record's map and start table.
+    pub fn identity_of(&self, config: &TrainConfig) -> Identity {
+        Identity::with_table_hash(config, &self.map_hash, self.start_table_hash.as_deref())
+    }
+}
+
+/// One cell of an experiment folder's record.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellRecord {
+    /// The cell run's identity.
+    pub id: String,
+    /// The cell's shared settings: a key of [`ExperimentRecord::settings`] (its variant).
+    pub settings: String,
+    /// The cell's own keys of its identity settings ([`CELL_KEYS`]).
+    pub own: toml::Table,
+}
+
+/// What an experiment folder holds (`cells.toml`): the experiment, its map by content, the
+/// iterations its runs are trained to, and each cell's identity. The first `sef experiment`
+/// into a folder writes it; later ones may only add cells or raise the iterations.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentRecord {
+    pub name: String,
+    pub map_name: String,
+    pub map_hash: String,
+    pub iterations: usize,
+    /// Whether the cells are of variants (`<method>-<variant>-e<E>-s<seed>`).
+    pub variants: bool,
+    /// The identity settings that the cells of each variant ("" without variants) share:
+    /// all but [`CELL_KEYS`].
+    pub settings: BTreeMap<String, toml::Table>,
+    /// Every cell by run folder name.
+    pub cells: BTreeMap<String, CellRecord>,
+}
+
+/// The name of an experiment folder's record.
+pub const EXPERIMENT_RECORD: &str = "cells.toml";
+
+/// Keys of a cell's identity that differ from cell to cell of one variant.
+pub const CELL_KEYS: [&str; 3] = ["method", "rollouts", "seed"];
+
+impl ExperimentRecord {
+    /// The full identity settings of cell `name`.
+    pub fn cell_settings(&self, name: &str) -> Option<toml::Table> {
+        let cell = self.cells.get(name)?;
+        let mut table = self.settings.get(&cell.settings)?.clone();
+        table.extend(cell.own.clone());
+        Some(table)
+    }
+
+    /// Adds (or replaces) cell `name` of variant `variant` ("" for none) with `identity`.
+    pub fn insert(&mut self, name: String, variant: &str, identity: &Identity) {
+        let (mut shared, mut own) = (identity.settings.clone(), toml::Table::new());
+        for k in CELL_KEYS {
+            if let Some(v) = shared.remove(k) {
+                own.insert(k.to_string(), v);
+            }
+        }
+        self.settings.insert(variant.to_string(), shared);
+        self.cells.insert(
+            name,
+            CellRecord {
+                id: identity.id.clone(),
+                settings: variant.to_string(),
+                own,
+            },
+        );
+    }
+
+    pub fn to_toml(&self) -> String {
+        format!(
+            "# What this experiment folder holds (written by sef; reruns and `sef report` check it).\n{}",
+            toml::to_string(self).expect("records serialize")
+        )
+    }
+
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| Error::toml(origin, "bad experiment record", text, &e))
+    }
+
+    /// Reads `dir/cells.toml`, if the folder has one.
+    pub fn load(dir: &Path) -> Result<Option<Self>> {
+        let path = dir.join(EXPERIMENT_RECORD);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        Self::parse(&crate::error::read_text(&path)?, &path.display().to_string()).map(Some)
+    }
+}
+
+/// A run folder as its files describe it: its config, its record (`run.toml`, or for a run
+/// written before sef recorded one, made from the map and start table its checkpoint holds,
+/// else from the files its config names) and its identity.
+#[derive(Clone, Debug)]
+pub struct FolderRun {
+    pub config: TrainConfig,
+    pub record: RunRecord,
+    pub identity: Identity,
+}
+
+/// Reads the run in folder `dir` ([`FolderRun`]). A `config.toml` that no longer matches
+/// the folder's `run.toml` (edited since the run was trained) is refused.
+pub fn of_folder(dir: &Path) -> Result<FolderRun> {
+    let config_path = dir.join("config.toml");
+    let config = TrainConfig::load(&config_path)?;
+    let record = match RunRecord::load(dir)? {
+        Some(r) => r,
+        None => legacy_record(dir, &config)?,
+    };
+    let identity = record.identity_of(&config);
+    if identity.id != record.id {
+        return Err(Error::invalid(
+            config_path.display().to_string(),
+            format!(
+                "describes run {} but {} records run {}: the config was edited after the run trained (retrain it, or restore the config)",
+                identity.id, RUN_RECORD, record.id
+            ),
+        ));
+    }
+    Ok(FolderRun {
+        config,
+        record,
+        identity,
+    })
+}
+
+/// The record of a run folder from before `run.toml`: the map from its checkpoint, else the
+/// file its config names; the start table likewise.
+fn legacy_record(dir: &Path, config: &TrainConfig) -> Result<RunRecord> {
+    let copy = dir.join("checkpoint").join("map.toml");
+    let map = if copy.is_file() {
+        let mut map = Map::parse(&read_input(&copy)?, &copy.display().to_string())?;
+        if let Some(t) = map.start_table.take() {
+            map.start_table = Some(config.map.parent().unwrap_or(Path::new(".")).join(t));
+        }
+        map
+    } else {
+        Map::load(&config.map)?
+    };
+    let starts = dir.join("checkpoint").join("starts.txt");
+    let table = if starts.is_file() {
+        Some(read_input(&starts)?)
+    } else {
+        config.start_table(&map)?.map(|t| t.text)
+    };
+    let identity = Identity::of(config, &map.hash(), table.as_deref());
+    Ok(RunRecord::new(&identity, &map, table.as_deref(), config))
+}
