@@ -349,6 +349,7 @@ pub fn record(cfg: &ExperimentConfig) -> Result<ExperimentRecord> {
         variants: !cfg.variants.is_empty(),
         settings: BTreeMap::new(),
         cells: BTreeMap::new(),
+        grid: cfg.cells().iter().map(Cell::name).collect(),
     };
     // A variant's cells share one start table (its `starts`); read it once.
     let mut tables = BTreeMap::new();
@@ -359,7 +360,7 @@ pub fn record(cfg: &ExperimentConfig) -> Result<ExperimentRecord> {
             tables.insert(variant.clone(), train.start_table(&map)?.map(|t| t.text));
         }
         let identity = Identity::of(&train, &map.hash(), tables[&variant].as_deref());
-        record.insert(cell.name(), &variant, &identity);
+        record.insert(cell.name(), &variant, &train, &identity);
     }
     Ok(record)
 }
@@ -451,6 +452,7 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
         Some(held) => union(held, cfg),
         None => cfg.clone(),
     };
+    merged.grid = union.cells().iter().map(Cell::name).collect();
     if merged != before || held.as_ref() != Some(&union) {
         write_atomic(&exp_path, toml::to_string(&union).expect("configs serialize").as_bytes())?;
         write_atomic(&out.join(EXPERIMENT_RECORD), merged.to_toml().as_bytes())?;
@@ -507,7 +509,7 @@ fn legacy_record(out: &Path, new: &ExperimentRecord) -> Result<Option<Experiment
             record.map_hash = run.record.map_hash.clone();
             record.map_name = run.record.map_name.clone();
         }
-        record.insert(name.clone(), &cell.settings, &run.identity);
+        record.insert(name.clone(), &cell.settings, &run.config, &run.identity);
         record.iterations = record.iterations.max(completed(&dir));
     }
     Ok((held.is_some() || !record.cells.is_empty()).then_some(record))

@@ -206,7 +206,7 @@ struct TrainArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Continue the run in this folder from its latest checkpoint (other flags are ignored).
-    #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out", "checkpoint_every"])]
+    #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "seed", "out", "checkpoint_every"])]
     resume: Option<PathBuf>,
     /// Replace the run already in --out: it is moved aside to <out>.old-K, not deleted.
     #[arg(long, conflicts_with = "resume")]
@@ -220,7 +220,7 @@ fn train(args: TrainArgs) -> sef::Result<()> {
     let progress = !args.quiet && std::io::stderr().is_terminal();
     let start = std::time::Instant::now();
     let (mut run, folder) = match args.resume {
-        Some(dir) => sef::train::resume(&dir, None, None)?,
+        Some(dir) => sef::train::resume(&dir, args.iterations, args.backend)?,
         None => fresh_run(args)?,
     };
     let out = folder.path().to_path_buf();

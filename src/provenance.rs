@@ -14,6 +14,7 @@ use crate::config::{Starts, TrainConfig};
 use crate::env::Map;
 use crate::error::{Error, Result, read_input};
 use crate::files::fingerprint;
+use crate::iteration::Method;
 
 /// Train-config keys that are not part of a run's identity: `map` (a path; the map's content
 /// stands in its place), `iterations` (a run trained further continues the same curves),
@@ -137,7 +138,20 @@ pub struct CellRecord {
     /// The cell's shared settings: a key of [`ExperimentRecord::settings`] (its variant).
     pub settings: String,
     /// The cell's own keys of its identity settings ([`CELL_KEYS`]).
-    pub own: toml::Table,
+    pub method: Method,
+    pub rollouts: usize,
+    pub seed: u64,
+}
+
+impl CellRecord {
+    /// The cell's own keys ([`CELL_KEYS`]) as identity settings.
+    fn own(&self) -> toml::Table {
+        let mut t = toml::Table::new();
+        t.insert("method".into(), self.method.to_string().into());
+        t.insert("rollouts".into(), (self.rollouts as i64).into());
+        t.insert("seed".into(), (self.seed as i64).into());
+        t
+    }
 }
 
 /// What an experiment folder holds (`cells.toml`): the experiment, its map by content, the
@@ -157,6 +171,10 @@ pub struct ExperimentRecord {
     pub settings: BTreeMap<String, toml::Table>,
     /// Every cell by run folder name.
     pub cells: BTreeMap<String, CellRecord>,
+    /// The cells of the grid the folder's `experiment.toml` describes (a union of the grids
+    /// run into it, which may name cells no run asked for: a report warns of those missing).
+    #[serde(default)]
+    pub grid: Vec<String>,
 }
 
 /// The name of an experiment folder's record.
@@ -170,17 +188,16 @@ impl ExperimentRecord {
     pub fn cell_settings(&self, name: &str) -> Option<toml::Table> {
         let cell = self.cells.get(name)?;
         let mut table = self.settings.get(&cell.settings)?.clone();
-        table.extend(cell.own.clone());
+        table.extend(cell.own());
         Some(table)
     }
 
-    /// Adds (or replaces) cell `name` of variant `variant` ("" for none) with `identity`.
-    pub fn insert(&mut self, name: String, variant: &str, identity: &Identity) {
-        let (mut shared, mut own) = (identity.settings.clone(), toml::Table::new());
+    /// Adds (or replaces) cell `name` of variant `variant` ("" for none): a run of `config`
+    /// with `identity`.
+    pub fn insert(&mut self, name: String, variant: &str, config: &TrainConfig, identity: &Identity) {
+        let mut shared = identity.settings.clone();
         for k in CELL_KEYS {
-            if let Some(v) = shared.remove(k) {
-                own.insert(k.to_string(), v);
-            }
+            shared.remove(k);
         }
         self.settings.insert(variant.to_string(), shared);
         self.cells.insert(
@@ -188,7 +205,9 @@ impl ExperimentRecord {
             CellRecord {
                 id: identity.id.clone(),
                 settings: variant.to_string(),
-                own,
+                method: config.method,
+                rollouts: config.rollouts,
+                seed: config.seed,
             },
         );
     }

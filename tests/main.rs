@@ -10,5 +10,6 @@ mod sef_tests {
     pub mod layout;
     pub mod learning;
     pub mod math;
+    pub mod provenance;
     pub mod reliability;
 }

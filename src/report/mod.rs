@@ -385,9 +385,13 @@ fn as_recorded(dir: &Path, runs: &[RunData], warnings: &mut Vec<String>) -> Resu
             present.insert(name, r.env_steps.len());
         }
     }
-    let missing: Vec<String> = record
-        .cells
-        .keys()
+    // The cells the folder's grid names (its experiment.toml: a union of grids may name
+    // cells no run asked for) and those its record holds.
+    let mut expected: Vec<String> = record.cells.keys().chain(&record.grid).cloned().collect();
+    expected.sort();
+    expected.dedup();
+    let missing: Vec<String> = expected
+        .iter()
         .filter(|c| present.get(*c).is_none_or(|&n| n < record.iterations))
         .map(|c| match present.get(c) {
             Some(n) => format!("{c} ({n} of {} iterations)", record.iterations),
@@ -400,7 +404,7 @@ fn as_recorded(dir: &Path, runs: &[RunData], warnings: &mut Vec<String>) -> Resu
             "the grid of {} is incomplete: {} of {} cells missing or short: {}{}",
             dir.display(),
             missing.len(),
-            record.cells.len(),
+            expected.len(),
             shown.join(", "),
             if missing.len() > shown.len() { ", ..." } else { "" }
         ));

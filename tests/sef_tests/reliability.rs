@@ -214,7 +214,7 @@ fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
         (
             vec!["report", "{dir}/rep-mixed"],
             1,
-            "runs of different maps cannot share a report; report them apart: map map1",
+            "runs of different maps cannot share a report; report them apart: map map2 (hash 964d681f6f7461cc): 1 runs",
         ),
         (
             vec!["train", "--resume", "{dir}/cutcurves"],
@@ -452,7 +452,7 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     let newer = copy("newer").join("meta.json");
     let meta = std::fs::read_to_string(&newer)
         .unwrap()
-        .replace("\"format_version\": 1", "\"format_version\": 99");
+        .replace("\"format_version\": 2", "\"format_version\": 99");
     std::fs::write(&newer, meta).unwrap();
     let net = copy("truncated").join("nets/policy_0.bpk");
     let bytes = std::fs::read(&net).unwrap();

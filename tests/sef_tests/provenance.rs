@@ -1,0 +1,412 @@
+//! Provenance: a result knows what made it. Experiment folders are bound to their settings,
+//! runs are identified by what they are, reports count each run once and never mix settings,
+//! shards share one folder, and exports never land on a run.
+
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+
+use sef::experiment::{self, ExperimentConfig, Shard};
+
+use super::common::{output_text, repo, sef_command};
+
+/// A small experiment on map 1 (`extra` appended to its text), parsed as if from `configs/`.
+fn small(extra: &str) -> sef::Result<ExperimentConfig> {
+    let text = format!(
+        "name = \"small\"\nmap = \"maps/map1.toml\"\nmethods = [\"z\"]\nrollouts = [2]\nseeds = [1]\niterations = 3\n{extra}\n[train]\nhidden = [16]\ncheckpoint_every = 2\nzmap_every = 2\n"
+    );
+    ExperimentConfig::parse(&text, "small.toml", &repo("configs"))
+}
+
+fn run_all(cfg: &ExperimentConfig, out: &Path) -> sef::Result<experiment::Ran> {
+    experiment::run(cfg, out, 2, Shard::ALL, false)
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn an_edited_experiment_is_refused_before_any_work_naming_the_changed_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    run_all(&small("").unwrap(), &out).unwrap();
+    let curves = read(&out.join("z-e2-s1/curves.csv"));
+    // Another learning rate for the cell the folder holds: refused, the key named with both
+    // values, and the way out.
+    let mut edited = small("").unwrap();
+    edited.train.insert("lr_policy".into(), 0.05.into());
+    let err = run_all(&edited, &out).unwrap_err().to_string();
+    assert!(err.contains("lr_policy: 0.005 -> 0.05") && err.contains("(1 runs, e.g. z-e2-s1)"), "{err}");
+    assert!(err.contains("--out") && err.contains("--force"), "{err}");
+    // Another experiment into the folder: refused too.
+    let other = ExperimentConfig {
+        name: "other".into(),
+        ..small("").unwrap()
+    };
+    let err = run_all(&other, &out).unwrap_err().to_string();
+    assert!(err.contains("holds experiment `small`") && err.contains("not `other`"), "{err}");
+    // Fewer iterations than the folder's runs have: refused.
+    let shorter = ExperimentConfig {
+        iterations: 2,
+        ..small("").unwrap()
+    };
+    let err = run_all(&shorter, &out).unwrap_err().to_string();
+    assert!(err.contains("iterations: 3 -> 2"), "{err}");
+    // Nothing was touched by the refusals.
+    assert_eq!(read(&out.join("z-e2-s1/curves.csv")), curves);
+    // More seeds and another E only add cells, and the folder's records describe the union.
+    let more = ExperimentConfig {
+        seeds: vec![2],
+        rollouts: vec![2, 3],
+        ..small("").unwrap()
+    };
+    let ran = run_all(&more, &out).unwrap();
+    assert_eq!(ran.done, ["z-e2-s2", "z-e3-s2"]);
+    let held: ExperimentConfig = toml::from_str(&read(&out.join("experiment.toml"))).unwrap();
+    assert_eq!((held.seeds, held.rollouts), (vec![1, 2], vec![2, 3]));
+    let record = read(&out.join("cells.toml"));
+    for cell in ["z-e2-s1", "z-e2-s2", "z-e3-s2"] {
+        assert!(record.contains(&format!("[cells.{cell}]")), "{record}");
+    }
+    // The report warns of the cells the union grid lacks (seed 1 at E = 3).
+    let report = experiment::report(std::slice::from_ref(&out), &out).unwrap();
+    assert!(
+        report.warnings.iter().any(|w| w.contains("incomplete") && w.contains("z-e3-s1 (not run)")),
+        "{:?}",
+        report.warnings
+    );
+    assert!(read(&out.join("report.md")).contains("z-e3-s1 (not run)"));
+}
+
+#[test]
+fn raising_the_iterations_continues_every_run_to_the_runs_trained_that_long() {
+    let dir = tempfile::tempdir().unwrap();
+    let (grown, straight) = (dir.path().join("grown"), dir.path().join("straight"));
+    let cfg = |iterations| ExperimentConfig {
+        iterations,
+        methods: vec![sef::Method::Oracle, sef::Method::Z],
+        ..small("").unwrap()
+    };
+    run_all(&cfg(3), &grown).unwrap();
+    let ran = run_all(&cfg(7), &grown).unwrap();
+    assert_eq!(ran.done.len(), 2);
+    run_all(&cfg(7), &straight).unwrap();
+    for cell in ["oracle-e2-s1", "z-e2-s1"] {
+        for file in ["curves.csv", "zmaps.csv"] {
+            let (a, b) = (grown.join(cell).join(file), straight.join(cell).join(file));
+            if b.exists() {
+                assert_eq!(read(&a), read(&b), "{cell}/{file}");
+            }
+        }
+        assert_eq!(experiment::completed(&grown.join(cell)), 7);
+        assert!(read(&grown.join(cell).join("config.toml")).contains("iterations = 7"));
+    }
+    let held: ExperimentConfig = toml::from_str(&read(&grown.join("experiment.toml"))).unwrap();
+    assert_eq!(held.iterations, 7);
+}
+
+#[test]
+fn every_cell_is_checked_before_the_first_run_trains() {
+    let one_task = "name = \"t\"\ngrid = \"\"\"\n######\n#....#\n#.0..#\n######\n\"\"\"\n";
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("one.toml"), one_task).unwrap();
+    let exp = |methods: &str, extra: &str| {
+        let text = format!(
+            "name = \"x\"\nmap = \"one.toml\"\nmethods = {methods}\nrollouts = [2]\nseeds = [1]\niterations = 2\n{extra}"
+        );
+        ExperimentConfig::parse(&text, "x.toml", dir.path()).map(|_| ()).unwrap_err().to_string()
+    };
+    // Z needs two tasks, on a map with one, whichever method comes first.
+    let err = exp("[\"independent\", \"z\"]", "");
+    assert!(err.contains("run z-e2-s1") && err.contains("has one task"), "{err}");
+    // The oracle of a map's regions, on a map without: refused for the oracle's cells.
+    let err = exp("[\"independent\", \"oracle\"]", "[train]\noracle = \"regions\"\n");
+    assert!(err.contains("run oracle-e2-s1") && err.contains("has no regions"), "{err}");
+    // A report pair the map does not have.
+    let err = ExperimentConfig::parse(
+        "name = \"x\"\nmap = \"maps/map1.toml\"\nmethods = [\"z\"]\nrollouts = [2]\nseeds = [1]\niterations = 2\n[report]\npair = [0, 5]\n",
+        "x.toml",
+        &repo("configs"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("report.pair") && err.contains("got [0, 5]"), "{err}");
+}
+
+/// Runs `sef` with `args` to completion.
+fn sef(args: &[&str]) -> std::process::Output {
+    sef_command().args(args).output().unwrap()
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn two_shards_train_into_one_folder_at_once_and_report_the_whole_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("two.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "name = \"two\"\nmap = {:?}\nmethods = [\"independent\", \"z\"]\nrollouts = [2]\nseeds = [1, 2]\niterations = 300\n[train]\nhidden = [16]\ncheckpoint_every = 50\nzmap_every = 50\n",
+            repo("configs/maps/map1.toml")
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("shared");
+    let shard = |i: usize| {
+        sef_command()
+            .args(["--threads", "1", "experiment", path(&file), "--quiet", "--out", path(&out)])
+            .args(["--shard", &format!("{i}/2")])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (shard(0), shard(1));
+    // While they train, a report is a consistent partial one (or finds no runs yet).
+    let partial = sef(&["report", path(&out), "--out", path(&dir.path().join("partial"))]);
+    let text = output_text(&partial);
+    assert!(!text.contains("panicked"), "{text}");
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    assert!(a.status.success(), "{}", output_text(&a));
+    assert!(b.status.success(), "{}", output_text(&b));
+    let report = sef(&["report", path(&out)]);
+    assert!(report.status.success(), "{}", output_text(&report));
+    assert!(!output_text(&report).contains("warning"), "{}", output_text(&report));
+    let summary = read(&out.join("summary.csv"));
+    let seeds: Vec<&str> = summary.lines().skip(1).map(|l| l.split(',').nth(3).unwrap()).collect();
+    assert_eq!(seeds, ["2", "2"], "{summary}");
+    let record = read(&out.join("cells.toml"));
+    assert_eq!(record.matches("[cells.").count(), 4, "{record}");
+}
+
+/// Copies folder `from` to `to`, recursively.
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let dest = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &dest);
+        } else {
+            std::fs::copy(e.path(), dest).unwrap();
+        }
+    }
+}
+
+fn seeds_column(out: &Path) -> Vec<String> {
+    read(&out.join("summary.csv"))
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn a_run_reached_twice_counts_once_and_two_runs_of_one_cell_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (exp, copy) = (dir.path().join("exp"), dir.path().join("copy"));
+    let cfg = ExperimentConfig {
+        seeds: vec![1, 2],
+        ..small("").unwrap()
+    };
+    run_all(&cfg, &exp).unwrap();
+    // A copied shard folder, a link to the folder, and `..`: still two seeds.
+    copy_dir(&exp, &copy);
+    std::os::unix::fs::symlink(&exp, dir.path().join("link")).unwrap();
+    let out = dir.path().join("report");
+    let dirs: Vec<PathBuf> = vec![
+        exp.clone(),
+        copy.clone(),
+        dir.path().join("link"),
+        exp.join("z-e2-s1").join(".."),
+    ];
+    let report = experiment::report(&dirs, &out).unwrap();
+    assert_eq!(seeds_column(&out), ["2"]);
+    assert_eq!(
+        report.warnings.iter().filter(|w| w.contains("counted once")).count(),
+        2,
+        "{:?}",
+        report.warnings
+    );
+    // Folders moved aside by --force are not runs of the experiment.
+    copy_dir(&exp.join("z-e2-s2"), &exp.join("z-e2-s2.old-1"));
+    experiment::report(std::slice::from_ref(&exp), &out).unwrap();
+    assert_eq!(seeds_column(&out), ["2"]);
+    // The copy's seed 2 retrained with another learning rate: two different runs of one
+    // cell, refused with both folders and the key.
+    let cell = copy.join("z-e2-s2");
+    let mut config = sef::TrainConfig::load(&cell.join("config.toml")).unwrap();
+    config.lr_policy = 0.05;
+    std::fs::remove_dir_all(&cell).unwrap();
+    sef::Run::new(config).unwrap().train(&cell, &mut |_, _| {}).unwrap();
+    let err = experiment::report(&[exp.clone(), copy.clone()], &out).unwrap_err().to_string();
+    assert!(
+        err.contains("two different runs") && err.contains("lr_policy: 0.05 -> 0.005") && err.contains("copy/z-e2-s2"),
+        "{err}"
+    );
+    // Alone, the copy averages seed 1 with a seed 2 of other settings: refused as well.
+    let err = experiment::report(std::slice::from_ref(&copy), &out).unwrap_err().to_string();
+    assert!(err.contains("cannot be averaged") && err.contains("lr_policy"), "{err}");
+    // And in the experiment folder, a cell retrained by hand is not its cell's run.
+    std::fs::remove_dir_all(exp.join("z-e2-s2")).unwrap();
+    std::fs::rename(&cell, exp.join("z-e2-s2")).unwrap();
+    let err = experiment::report(std::slice::from_ref(&exp), &out).unwrap_err().to_string();
+    assert!(err.contains("lr_policy"), "{err}");
+}
+
+#[test]
+fn maps_are_compared_by_content_not_by_file_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let map1 = read(&repo("configs/maps/map1.toml")).replace("../starts/", &format!("{}/", repo("configs/starts").display()));
+    let train = |map_text: &str, file: &str, out: &str, seed: u64| {
+        let map = dir.path().join(file);
+        std::fs::create_dir_all(map.parent().unwrap()).unwrap();
+        std::fs::write(&map, map_text).unwrap();
+        let config = sef::TrainConfig {
+            map,
+            method: sef::Method::Independent,
+            rollouts: 2,
+            iterations: 2,
+            seed,
+            hidden: vec![8],
+            ..sef::TrainConfig::default()
+        };
+        sef::Run::new(config).unwrap().train(&dir.path().join(out), &mut |_, _| {}).unwrap();
+        // The map file may change or go after training: the run knows its map by content.
+        std::fs::remove_file(dir.path().join(file)).unwrap();
+    };
+    train(&map1, "a/map.toml", "runs/r1", 1);
+    train(&map1, "b/renamed.toml", "runs/r2", 2);
+    let out = dir.path().join("report");
+    experiment::report(&[dir.path().join("runs")], &out).unwrap();
+    assert_eq!(seeds_column(&out), ["2"]);
+    // Another map under a file name used before: refused.
+    let edited = map1.replace("name = \"", "name = \"edited ");
+    train(&edited, "a/map.toml", "runs/r3", 3);
+    let err = experiment::report(&[dir.path().join("runs")], &out).unwrap_err().to_string();
+    assert!(err.contains("different maps") && err.contains("edited"), "{err}");
+}
+
+#[test]
+fn resume_refuses_an_edited_config_and_trains_further_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let map = repo("configs/maps/map1.toml");
+    let train = sef(&[
+        "train", "--quiet", "--map", path(&map), "--method", "z", "--rollouts", "2", "--iterations", "3", "--out",
+        path(&out),
+    ]);
+    assert!(train.status.success(), "{}", output_text(&train));
+    let config = read(&out.join("config.toml"));
+    std::fs::write(out.join("config.toml"), config.replace("lr_value = 0.005", "lr_value = 0.5")).unwrap();
+    let refused = sef(&["train", "--resume", path(&out)]);
+    assert_eq!(refused.status.code(), Some(1));
+    let text = output_text(&refused);
+    assert!(text.contains("lr_value: 0.005 -> 0.5") && text.contains("edited since the checkpoint"), "{text}");
+    // More iterations in config.toml is no edit of what the run is: it trains on.
+    std::fs::write(out.join("config.toml"), config.replace("iterations = 3", "iterations = 5")).unwrap();
+    let resumed = sef(&["train", "--quiet", "--resume", path(&out)]);
+    assert!(resumed.status.success(), "{}", output_text(&resumed));
+    assert_eq!(experiment::completed(&out), 5);
+    // The run is the one trained for 5 iterations from the start.
+    let straight = dir.path().join("straight");
+    let run = sef(&[
+        "train", "--quiet", "--map", path(&map), "--method", "z", "--rollouts", "2", "--iterations", "5", "--out",
+        path(&straight),
+    ]);
+    assert!(run.status.success(), "{}", output_text(&run));
+    assert_eq!(read(&out.join("curves.csv")), read(&straight.join("curves.csv")));
+    assert_eq!(read(&out.join("run.toml")), read(&straight.join("run.toml")));
+}
+
+#[test]
+fn a_run_with_a_start_table_keeps_it_wherever_the_run_goes() {
+    let dir = tempfile::tempdir().unwrap();
+    // A map and its start table in a folder of their own, trained, then both deleted.
+    let maps = dir.path().join("maps");
+    std::fs::create_dir_all(&maps).unwrap();
+    std::fs::copy(repo("configs/starts/map1.txt"), maps.join("starts.txt")).unwrap();
+    let text = read(&repo("configs/maps/map1.toml")).replace("../starts/map1.txt", "starts.txt");
+    std::fs::write(maps.join("map.toml"), text).unwrap();
+    let config = sef::TrainConfig {
+        map: maps.join("map.toml"),
+        method: sef::Method::Z,
+        rollouts: 2,
+        iterations: 4,
+        starts: sef::config::Starts::Table,
+        hidden: vec![8],
+        checkpoint_every: 2,
+        ..sef::TrainConfig::default()
+    };
+    let (straight, moved) = (dir.path().join("straight"), dir.path().join("moved"));
+    sef::Run::new(config.clone()).unwrap().train(&straight, &mut |_, _| {}).unwrap();
+    let mut half = sef::Run::new(sef::TrainConfig {
+        iterations: 2,
+        ..config
+    })
+    .unwrap();
+    half.train(&moved, &mut |_, _| {}).unwrap();
+    assert!(read(&moved.join("run.toml")).contains("start_table_hash"));
+    std::fs::remove_dir_all(&maps).unwrap();
+    // Resumed and evaluated without the table's file: the checkpoint's copy is used.
+    let resumed = sef(&["train", "--quiet", "--resume", path(&moved), "--iterations", "4"]);
+    assert!(resumed.status.success(), "{}", output_text(&resumed));
+    assert_eq!(read(&moved.join("curves.csv")), read(&straight.join("curves.csv")));
+    let eval = sef(&["eval", "--checkpoint", path(&moved), "--episodes", "3"]);
+    assert!(eval.status.success(), "{}", output_text(&eval));
+}
+
+#[test]
+fn export_writes_only_into_a_new_folder_or_over_an_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let (run, other) = (dir.path().join("run"), dir.path().join("other"));
+    for out in [&run, &other] {
+        let config = sef::TrainConfig {
+            map: repo("configs/maps/map1.toml"),
+            rollouts: 2,
+            iterations: 2,
+            hidden: vec![8],
+            ..sef::TrainConfig::default()
+        };
+        sef::Run::new(config).unwrap().train(out, &mut |_, _| {}).unwrap();
+    }
+    let before = read(&run.join("checkpoint/meta.json"));
+    for (target, why) in [
+        (&run, "holds a run"),
+        (&run.join("checkpoint").to_path_buf(), "holds a run"),
+        (&other, "holds a run"),
+    ] {
+        let o = sef(&["export", "--checkpoint", path(&run), "--out", path(target)]);
+        assert_eq!(o.status.code(), Some(1), "{}", output_text(&o));
+        assert!(output_text(&o).contains(why), "{}", output_text(&o));
+    }
+    assert_eq!(read(&run.join("checkpoint/meta.json")), before);
+    // A folder of other files is refused too; a new folder and an earlier export are fine.
+    let stuff = dir.path().join("stuff");
+    std::fs::create_dir_all(&stuff).unwrap();
+    std::fs::write(stuff.join("notes.txt"), "mine").unwrap();
+    let o = sef(&["export", "--checkpoint", path(&run), "--out", path(&stuff)]);
+    assert_eq!(o.status.code(), Some(1), "{}", output_text(&o));
+    assert_eq!(read(&stuff.join("notes.txt")), "mine");
+    let model = dir.path().join("model");
+    for source in [&run, &other] {
+        let o = sef(&["export", "--checkpoint", path(source), "--out", path(&model)]);
+        assert!(o.status.success(), "{}", output_text(&o));
+    }
+    let mut names: Vec<String> = std::fs::read_dir(&model)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["checkpoint", "config.toml", "run.toml"]);
+    assert_eq!(read(&model.join("run.toml")), read(&other.join("run.toml")));
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
