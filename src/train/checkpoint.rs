@@ -147,6 +147,8 @@ pub fn export(run: &Run, out: &Path) -> Result<()> {
     write_files(files(run, false), &dir.join("checkpoint"))?;
     write_atomic(&dir.join("config.toml"), run.config.to_toml().as_bytes())?;
     write_atomic(&dir.join(RUN_RECORD), run.record().to_toml().as_bytes())?;
+    // The last point to stop: the staged folder goes as it drops, `out` stays as it was.
+    crate::train::stop_point("the export")?;
     swap_dir(staged, out)
 }
 
