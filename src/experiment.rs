@@ -515,18 +515,17 @@ fn legacy_record(out: &Path, new: &ExperimentRecord) -> Result<Option<Experiment
     Ok((held.is_some() || !record.cells.is_empty()).then_some(record))
 }
 
-/// What [`run`] did: the cells it trained, and those it left to the other processes that
-/// held them.
+/// What [`run`] did: the cells it trained.
 #[derive(Debug, Default)]
 pub struct Ran {
     pub done: Vec<String>,
-    pub busy: Vec<String>,
 }
 
 /// Binds `out` to the experiment ([`bind`]), then runs every pending cell of the shard with
 /// up to `jobs` worker threads ([`job_split`]), each cell in its run folder under that
 /// folder's lock: shards of one grid train side by side into one folder, and a cell another
-/// process is training is left to it. After a Ctrl-C no further cell starts.
+/// process is training is left to it ([`Error::Busy`] once the others are done). After a
+/// Ctrl-C no further cell starts.
 pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progress: bool) -> Result<Ran> {
     bind(cfg, out)?;
     let cells = shard.select(cfg.cells());
@@ -602,9 +601,17 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progre
             format!("{} runs failed:\n  {}", failures.len(), failures.join("\n  ")),
         ));
     }
+    let busy = busy.into_inner().expect("busy");
+    if !busy.is_empty() {
+        return Err(Error::Busy(format!(
+            "{}: {} runs were being trained by another sef process and were left to it ({}); run the same command again once it has finished",
+            out.display(),
+            busy.len(),
+            busy.join(", ")
+        )));
+    }
     Ok(Ran {
         done: done.into_inner().expect("done"),
-        busy: busy.into_inner().expect("busy"),
     })
 }
 

@@ -60,8 +60,9 @@ fn an_edited_experiment_is_refused_before_any_work_naming_the_changed_keys() {
         rollouts: vec![2, 3],
         ..small("").unwrap()
     };
-    let ran = run_all(&more, &out).unwrap();
-    assert_eq!(ran.done, ["z-e2-s2", "z-e3-s2"]);
+    let mut ran = run_all(&more, &out).unwrap().done;
+    ran.sort();
+    assert_eq!(ran, ["z-e2-s2", "z-e3-s2"]);
     let held: ExperimentConfig = toml::from_str(&read(&out.join("experiment.toml"))).unwrap();
     assert_eq!((held.seeds, held.rollouts), (vec![1, 2], vec![2, 3]));
     let record = read(&out.join("cells.toml"));
@@ -409,4 +410,67 @@ fn export_writes_only_into_a_new_folder_or_over_an_export() {
         .filter(|n| n.starts_with('.'))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn a_cell_another_process_trains_is_left_to_it_and_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let cfg = ExperimentConfig {
+        seeds: vec![1, 2],
+        ..small("").unwrap()
+    };
+    // This process holds seed 2's folder, as another sef would while training it.
+    let held = sef::files::lock_folder(&out.join("z-e2-s2")).unwrap();
+    let err = run_all(&cfg, &out).unwrap_err();
+    assert!(matches!(err, sef::Error::Busy(_)), "{err}");
+    assert!(err.to_string().contains("(z-e2-s2)") && err.to_string().contains("another sef process"), "{err}");
+    assert_eq!(experiment::completed(&out.join("z-e2-s1")), 3);
+    drop(held);
+    assert_eq!(run_all(&cfg, &out).unwrap().done, ["z-e2-s2"]);
+}
+
+#[test]
+fn an_interrupted_experiment_starts_none_of_the_queued_cells() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("four.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "name = \"four\"\nmap = {:?}\nmethods = [\"z\"]\nrollouts = [8]\nseeds = [1, 2, 3, 4]\niterations = 2000\n",
+            repo("configs/maps/map2.toml")
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("exp");
+    let child = sef_command()
+        .args(["--threads", "1", "experiment", path(&file), "--quiet", "--jobs", "1", "--out", path(&out)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the first cell trains, Ctrl-C.
+    let first = out.join("z-e8-s1").join("config.toml");
+    let start = std::time::Instant::now();
+    while !first.exists() {
+        assert!(start.elapsed().as_secs() < 30, "the first cell never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let sent = std::time::Instant::now();
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", output_text(&o));
+    assert!(sent.elapsed().as_secs_f64() < 2.0, "took {:?}", sent.elapsed());
+    let started: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("z-"))
+        .collect();
+    assert_eq!(started, ["z-e8-s1"], "{}", output_text(&o));
+    assert!(experiment::completed(&out.join("z-e8-s1")) > 0);
 }
