@@ -8,6 +8,7 @@ use plotters::prelude::*;
 
 use super::Groups;
 use super::stats::{bootstrap, mean, moving_average};
+use crate::train::stop_point;
 use crate::env::{Map, Oracle};
 use crate::error::{Error, Result, read_text};
 use crate::iteration::Method;
@@ -107,6 +108,7 @@ pub fn curves_per_panel(groups: &Groups) -> usize {
 fn draw_curves<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     groups: &Groups,
+    panels: &[Vec<Vec<Line>>],
     title: &str,
 ) -> std::result::Result<(), String> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
@@ -124,7 +126,7 @@ fn draw_curves<DB: DrawingBackend>(
     for (r, &e) in rollouts.iter().enumerate() {
         for col in 0..=n_tasks {
             let area = &areas[r * (n_tasks + 1) + col];
-            let lines = lines_for(groups, e, col);
+            let lines = &panels[r][col];
             let x_max = lines.iter().flat_map(|l| l.x.iter().copied()).fold(0.01f64, f64::max);
             let caption = if col == 0 {
                 format!("E = {e}: average over tasks")
@@ -147,7 +149,7 @@ fn draw_curves<DB: DrawingBackend>(
                 .label_style(("sans-serif", 12))
                 .draw()
                 .map_err(err)?;
-            for l in &lines {
+            for l in lines {
                 let c = l.color;
                 let band: Vec<(f64, f64)> =
                     l.x.iter()
@@ -191,17 +193,37 @@ pub fn learning_curves(groups: &Groups, stem: &Path, title: &str) -> Result<()> 
     rollouts.dedup();
     let n_tasks = groups.values().map(|g| g[0].n_tasks()).max().unwrap_or(1);
     let size = (330 * (n_tasks as u32 + 1), 270 * rollouts.len() as u32 + 40);
-    save_figure(stem, size, &Curves { groups, title })
+    // The bands once for both pictures, a panel at a time (a stop may come between).
+    let mut panels = Vec::new();
+    for &e in &rollouts {
+        let mut row = Vec::new();
+        for col in 0..=n_tasks {
+            stop_point("the report")?;
+            row.push(lines_for(groups, e, col));
+        }
+        panels.push(row);
+    }
+    save_figure(
+        stem,
+        size,
+        &Curves {
+            groups,
+            panels: &panels,
+            title,
+        },
+    )
 }
 
 struct Curves<'a> {
     groups: &'a Groups,
+    /// The lines of each panel: `panels[row of E][column]`.
+    panels: &'a [Vec<Vec<Line>>],
     title: &'a str,
 }
 
 impl Figure for Curves<'_> {
     fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> std::result::Result<(), String> {
-        draw_curves(root, self.groups, self.title)
+        draw_curves(root, self.groups, self.panels, self.title)
     }
 }
 

@@ -223,7 +223,10 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Found> {
         let canonical = std::fs::canonicalize(&d).map_err(|e| Error::io(&d, e))?;
         seen.entry(canonical).or_insert(d);
     }
-    let mut runs: Vec<RunData> = seen.values().map(|d| load_run(d)).collect::<Result<_>>()?;
+    let mut runs: Vec<RunData> = seen
+        .values()
+        .map(|d| stop_point("the report").and_then(|()| load_run(d)))
+        .collect::<Result<_>>()?;
     runs.sort_by(|a, b| a.dir.cmp(&b.dir));
     if runs.is_empty() {
         return Err(Error::invalid(

@@ -835,3 +835,32 @@ fn parallel_parts_keep_their_order_and_pass_a_panic_on_without_hanging() {
     assert!(failed.is_err());
     assert_eq!(pool.install(|| on_busy_pool(|| 42)), 42);
 }
+
+#[test]
+fn ctrl_c_stops_a_report_at_once_leaving_only_complete_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("report");
+    // The committed environment 2 study: 120 runs, a few seconds of reading and drawing.
+    let child = sef_command()
+        .args(["report", "artifacts/reference/env2-five-rooms", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    let sent = Instant::now();
+    assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    assert!(sent.elapsed() < Duration::from_secs(1), "took {:?}", sent.elapsed());
+    assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));
+    // Whatever was written is whole: no temporaries, every PNG ends with its IEND chunk.
+    for e in std::fs::read_dir(&out).into_iter().flatten() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(!name.starts_with('.'), "{name} left behind");
+        if name.ends_with(".png") {
+            let bytes = std::fs::read(&p).unwrap();
+            assert!(bytes.len() > 12 && &bytes[bytes.len() - 8..bytes.len() - 4] == b"IEND", "{name}");
+        }
+    }
+}
