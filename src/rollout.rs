@@ -150,14 +150,71 @@ pub struct EpisodeStats {
 
 impl EpisodeStats {
     pub fn of(episodes: &[Episode], field: &DistanceField) -> Self {
-        let n = episodes.len() as f32;
-        let mean = |f: &dyn Fn(&Episode) -> f32| episodes.iter().map(f).sum::<f32>() / n;
+        let mut sums = EpisodeSums::new();
+        for e in episodes {
+            sums.add(e, field);
+        }
+        sums.stats()
+    }
+}
+
+/// The sums behind [`EpisodeStats`], one episode at a time: the statistics of any number of
+/// episodes in constant memory (`sef eval --episodes`). Each sum adds its terms in episode
+/// order from the start value of `Iterator::sum`, so the means are the same bits as summing
+/// a slice of the episodes.
+#[derive(Clone, Copy, Debug)]
+pub struct EpisodeSums {
+    episodes: usize,
+    redundant_steps: f32,
+    redundant_steps_code: f32,
+    returns: f32,
+    successes: f32,
+    steps: usize,
+}
+
+impl Default for EpisodeSums {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl EpisodeSums {
+    pub fn new() -> Self {
+        let zero: f32 = std::iter::empty::<f32>().sum();
+        EpisodeSums {
+            episodes: 0,
+            redundant_steps: zero,
+            redundant_steps_code: zero,
+            returns: zero,
+            successes: zero,
+            steps: 0,
+        }
+    }
+
+    /// Adds one episode of the task whose goal's distances are `field`.
+    pub fn add(&mut self, e: &Episode, field: &DistanceField) {
+        self.episodes += 1;
+        self.redundant_steps += redundant_steps(field, &e.states);
+        self.redundant_steps_code += redundant_steps_code(field, &e.states, e.terminated);
+        self.returns += e.undiscounted_return();
+        self.successes += e.terminated as u8 as f32;
+        self.steps += e.len();
+    }
+
+    /// Episodes added so far.
+    pub fn episodes(&self) -> usize {
+        self.episodes
+    }
+
+    /// The means (NaN before any episode, as of an empty slice).
+    pub fn stats(&self) -> EpisodeStats {
+        let n = self.episodes as f32;
         EpisodeStats {
-            redundant_steps: mean(&|e| redundant_steps(field, &e.states)),
-            redundant_steps_code: mean(&|e| redundant_steps_code(field, &e.states, e.terminated)),
-            mean_return: mean(&|e| e.undiscounted_return()),
-            success_rate: mean(&|e| e.terminated as u8 as f32),
-            steps: episodes.iter().map(Episode::len).sum(),
+            redundant_steps: self.redundant_steps / n,
+            redundant_steps_code: self.redundant_steps_code / n,
+            mean_return: self.returns / n,
+            success_rate: self.successes / n,
+            steps: self.steps,
         }
     }
 }

@@ -78,15 +78,59 @@ impl StartSchedule {
 
     /// The `episodes` start cells of iteration `iteration` (1-based), the same for every task.
     pub fn starts(&self, iteration: usize, episodes: usize) -> Vec<usize> {
+        self.start_cells(iteration, episodes).collect()
+    }
+
+    /// The cells of [`StartSchedule::starts`] one at a time, each drawn as it is taken: any
+    /// number of them in constant memory (`sef eval --episodes`).
+    pub fn start_cells(&self, iteration: usize, episodes: usize) -> StartCells<'_> {
         match self {
             StartSchedule::Seeded { seed, n_cells } => {
                 // A generator per iteration: the starts do not depend on what else the run drew.
                 let mut rng = ChaCha8Rng::seed_from_u64(*seed);
                 rng.set_stream(START_STREAM);
                 rng.set_word_pos(iteration as u128 * 1024);
-                (0..episodes).map(|_| rng.random_range(0..*n_cells)).collect()
+                StartCells::Seeded {
+                    rng: Box::new(rng),
+                    n_cells: *n_cells,
+                    left: episodes,
+                }
             }
-            StartSchedule::Table(lists) => lists[iteration % lists.len()][..episodes].to_vec(),
+            StartSchedule::Table(lists) => StartCells::Table(lists[iteration % lists.len()][..episodes].iter()),
         }
+    }
+}
+
+/// An iterator over an iteration's start cells ([`StartSchedule::start_cells`]).
+pub enum StartCells<'a> {
+    /// Drawn from the iteration's generator, `left` more.
+    Seeded {
+        rng: Box<ChaCha8Rng>,
+        n_cells: usize,
+        left: usize,
+    },
+    /// Read from the table's list.
+    Table(std::slice::Iter<'a, usize>),
+}
+
+impl Iterator for StartCells<'_> {
+    type Item = usize;
+
+    fn next(&mut self) -> Option<usize> {
+        match self {
+            StartCells::Seeded { rng, n_cells, left } => {
+                *left = left.checked_sub(1)?;
+                Some(rng.random_range(0..*n_cells))
+            }
+            StartCells::Table(cells) => cells.next().copied(),
+        }
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let n = match self {
+            StartCells::Seeded { left, .. } => *left,
+            StartCells::Table(cells) => cells.len(),
+        };
+        (n, Some(n))
     }
 }
