@@ -13,6 +13,58 @@ use sef::iteration::{Method, Timing};
 use sef::losses::Layout;
 use sef::train::Run;
 
+#[derive(clap::Args)]
+pub struct Args {
+    /// Measured iterations per case (after warm-up).
+    #[arg(long, default_value_t = 20)]
+    iterations: usize,
+    /// Unmeasured iterations before the measured ones.
+    #[arg(long, default_value_t = 3)]
+    warmup: usize,
+    /// Only cases whose name contains this (e.g. "map2 z E=24").
+    #[arg(long)]
+    only: Option<String>,
+    /// Skip the reference computation.
+    #[arg(long)]
+    no_reference: bool,
+    /// Backend to time.
+    #[arg(long, value_enum, default_value_t = Backend::Flex)]
+    backend: Backend,
+    /// Time the scale cases instead: generated houses of 20x20 cells with 4 tasks,
+    /// 40x40 with 8 and 60x60 with 10, Z-sharing, E = 24 (no reference).
+    #[arg(long)]
+    scale: bool,
+}
+
+/// Prints the settings, times the chosen cases (their names on standard error as each
+/// starts), then prints the table.
+pub fn run(args: Args) -> Result<()> {
+    let cases = if args.scale {
+        scale_cases()?
+    } else {
+        // The source tree's maps, so `sef bench` runs from any folder.
+        default_cases(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/maps")))?
+    };
+    let cases = select(cases, args.only.as_deref());
+    let (backend, warmup, iterations) = (args.backend, args.warmup, args.iterations);
+    outln!(
+        "sef bench on {backend}, {} threads: {} cases, {warmup} warm-up + {iterations} measured iterations each (medians)",
+        rayon::current_num_threads(),
+        cases.len()
+    )?;
+    let reference = !args.no_reference && !args.scale;
+    let timings = table(&cases, backend, warmup, iterations, reference, |c| warn!("  {c}"))?;
+    out!("{timings}")
+}
+
+/// The cases whose name contains `only` (all without it).
+fn select(cases: Vec<Case>, only: Option<&str>) -> Vec<Case> {
+    cases
+        .into_iter()
+        .filter(|c| only.is_none_or(|o| c.name.contains(o)))
+        .collect()
+}
+
 /// One benchmark case: a map (a paper map, or a generated one for `--scale`), a method and
 /// the rollouts per task.
 #[derive(Clone, Debug)]
@@ -224,10 +276,10 @@ fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-/// Runs the cases and returns the table (Markdown). The peak memory is the process's
+/// Times the cases and returns the table (Markdown). The peak memory is the process's
 /// resident peak while the case ran, which includes what the allocator kept of earlier
 /// cases: run cases in growing size (as [`scale_cases`] are) for per-case figures.
-pub fn run(
+pub fn table(
     cases: &[Case],
     backend: Backend,
     warmup: usize,

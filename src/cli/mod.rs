@@ -1,5 +1,97 @@
-//! Commands only the `sef` binary needs: timing, map inspection, drawing policies.
+//! The `sef` command line: the parser, one module per command, and [`exit`], which turns
+//! how a command ended into the exit status. Commands print through [`output`], never
+//! `println!`, so a closed pipe or a full disk is an error rather than a panic.
 
+#[macro_use]
+pub mod output;
+
+pub mod backends;
 pub mod bench;
+pub mod eval;
+pub mod exit;
+pub mod experiment;
+pub mod export;
+pub mod map;
 pub mod map_inspect;
+pub mod report;
 pub mod show_policy;
+pub mod train;
+pub mod values;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "sef",
+    version,
+    about = "Sharing Experience Framework (Vuong et al., IJCAI-19) for multi-task RL"
+)]
+pub struct Cli {
+    /// Threads of the process: a run's networks are evaluated and trained side by side on
+    /// them (each network's arithmetic is the same on any number), and an experiment's runs
+    /// share them [default: the machine's cores].
+    #[arg(long, global = true, value_parser = values::at_least_one)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train one method on one map; writes config.toml, curves.csv and checkpoint/ to --out.
+    Train(train::Args),
+    /// Run a grid of methods × rollouts × seeds (default: the paper's environment 1), then report.
+    Experiment(experiment::Args),
+    /// Aggregate runs into figures, tables and report.md (several folders merge, e.g. shards).
+    Report(report::Args),
+    /// Evaluate a checkpoint's policies (a run folder or a checkpoint folder).
+    Eval(eval::Args),
+    /// Write a run's networks as a small model folder (half precision, no optimizer state).
+    Export(export::Args),
+    /// Draw each task policy's most likely action per cell.
+    ShowPolicy(show_policy::Args),
+    /// Time the training iteration on fixed cases, beside the per-sample reference
+    /// computation of the same updates (one run, a reference iteration after every fourth
+    /// measured one, so both are timed at the same stage of training).
+    Bench(bench::Args),
+    /// List the backends compiled into this binary and whether each finds a device.
+    Backends,
+    /// Inspect map files.
+    Map(map::Args),
+}
+
+impl Command {
+    fn run(self) -> sef::Result<()> {
+        match self {
+            Command::Train(args) => train::run(args),
+            Command::Experiment(args) => experiment::run(args),
+            Command::Report(args) => report::run(args),
+            Command::Eval(args) => eval::run(args),
+            Command::Export(args) => export::run(args),
+            Command::ShowPolicy(args) => show_policy::run(args),
+            Command::Bench(args) => bench::run(args),
+            Command::Backends => backends::run(),
+            Command::Map(args) => map::run(args),
+        }
+    }
+}
+
+impl Cli {
+    /// Sets up the process (threads, signals), runs the command and returns its exit status.
+    pub fn run(self) -> ExitCode {
+        // Before any tensor work: the global pool can only be set once.
+        if let Err(e) = sef::cpu::configure(threads(self.threads)) {
+            warn!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+        exit::on_signals();
+        exit::status(self.command.run().and_then(|()| output::flush()))
+    }
+}
+
+/// The threads to use: `--threads`, by default the machine's cores.
+fn threads(asked: Option<usize>) -> usize {
+    asked.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}

@@ -1,6 +1,6 @@
 //! `sef show-policy`: each task policy's most likely action per cell, drawn as arrows.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use sef::Result;
 use sef::evaluate::greedy_action;
@@ -8,6 +8,23 @@ use sef::files::create_dir;
 use sef::losses::Layout;
 use sef::plot::{Colorbar, GridPanel, heat, save_grids};
 use sef::train::Run;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A run folder, its checkpoint folder or a model folder.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Folder for policy.png and policy.svg.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Draws the checkpoint's policies, then names the picture.
+pub fn run(args: Args) -> Result<()> {
+    let mut run = sef::train::checkpoint::load(&args.checkpoint)?;
+    show_policy(&mut run, &args.out)?;
+    outln!("wrote {}", args.out.join("policy.png").display())
+}
 
 /// Draws each task policy's most likely action per cell as arrows, coloured by its
 /// probability, into `out/policy.png` and `.svg`.

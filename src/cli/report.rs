@@ -1,0 +1,22 @@
+//! `sef report`: figures, tables and report.md of run folders.
+
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Experiment or run folders to aggregate.
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Where to write (default: the first folder).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// Writes the report, then names its files.
+pub fn run(args: Args) -> sef::Result<()> {
+    let out = args.out.unwrap_or_else(|| args.dirs[0].clone());
+    for f in sef::experiment::report(&args.dirs, &out)? {
+        outln!("wrote {}", out.join(f).display())?;
+    }
+    Ok(())
+}

@@ -1,0 +1,119 @@
+//! `sef train`: one method on one map, fresh or resumed.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use sef::{Backend, Method, Run, TrainConfig};
+
+use super::map_inspect::path_length_warnings;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A TOML config with any hyper-parameter (flags override it).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The map file [default: configs/maps/map1.toml].
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// The method to train [default: z].
+    #[arg(long, value_enum)]
+    method: Option<Method>,
+    /// Episodes per task per iteration, E [default: 8].
+    #[arg(long)]
+    rollouts: Option<usize>,
+    /// Iterations to train [default: 1000].
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Seed of every random number of the run (weights, starts, actions, share draws) [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Burn backend [default: flex].
+    #[arg(long, value_enum)]
+    backend: Option<Backend>,
+    /// Write a checkpoint every K iterations, and at the end [default: 100].
+    #[arg(long, value_name = "K")]
+    checkpoint_every: Option<usize>,
+    /// Output folder (default: artifacts/runs/<map>-<method>-e<E>-s<seed>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in this folder from its latest checkpoint (other flags are ignored).
+    #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out", "checkpoint_every"])]
+    resume: Option<PathBuf>,
+    /// Replace the run already in --out: it is moved aside to <out>.old-K, not deleted.
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Trains, then prints one line: the run is saved (checkpoint and curves) before it.
+pub fn run(args: Args) -> sef::Result<()> {
+    let progress = !args.quiet && std::io::stderr().is_terminal();
+    let start = std::time::Instant::now();
+    let (mut run, out) = match args.resume {
+        Some(dir) => (sef::train::checkpoint::load(&dir)?, dir),
+        None => fresh_run(args)?,
+    };
+    for w in path_length_warnings(&run.map, run.config.max_steps) {
+        warn!("warning: {} ({})", w, run.map.name);
+    }
+    run.train_with_progress(&out, progress)?;
+    outln!(
+        "trained {} on {} for {} iterations ({} env steps) in {:.1} s -> {}",
+        run.config.method,
+        run.map.name,
+        run.iteration,
+        run.env_steps,
+        start.elapsed().as_secs_f64(),
+        out.display()
+    )
+}
+
+/// The run the flags (over the config file's values) describe, and its output folder,
+/// claimed once everything is checked.
+fn fresh_run(args: Args) -> sef::Result<(Run, PathBuf)> {
+    let mut config = match &args.config {
+        Some(path) => TrainConfig::load(path)?,
+        None => TrainConfig::default(),
+    };
+    if let Some(v) = args.map {
+        config.map = v;
+    }
+    config.map = sef::files::normalize(&config.map);
+    if let Some(v) = args.method {
+        config.method = v;
+    }
+    if let Some(v) = args.rollouts {
+        config.rollouts = v;
+    }
+    if let Some(v) = args.iterations {
+        config.iterations = v;
+    }
+    if let Some(v) = args.seed {
+        config.seed = v;
+    }
+    if let Some(v) = args.backend {
+        config.backend = v;
+    }
+    if let Some(v) = args.checkpoint_every {
+        config.checkpoint_every = v;
+    }
+    let out = args.out.unwrap_or_else(|| {
+        let map = config
+            .map
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        PathBuf::from(format!(
+            "artifacts/runs/{map}-{}-e{}-s{}",
+            config.method, config.rollouts, config.seed
+        ))
+    });
+    // Everything is checked before the folder is claimed.
+    let run = Run::new(config)?;
+    if let Some(aside) = sef::train::claim_fresh_folder(&out, args.force)? {
+        warn!("moved the run in {} aside to {}", out.display(), aside.display());
+    }
+    Ok((run, out))
+}
