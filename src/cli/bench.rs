@@ -8,10 +8,10 @@ use std::time::Instant;
 use sef::backend::Backend;
 use sef::config::TrainConfig;
 use sef::env::{Map, house};
-use sef::error::Result;
+use sef::error::{Error, Result};
 use sef::iteration::{Method, Timing};
 use sef::losses::Layout;
-use sef::train::Run;
+use sef::train::{Run, stop_requested};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -170,8 +170,13 @@ impl Samples {
 }
 
 /// One iteration of `run` with its targets laid out by `layout` (per row: training; per
-/// sample: the reference), timed into `samples` if given.
+/// sample: the reference), timed into `samples` if given; none after a Ctrl-C.
 fn step(run: &mut Run, layout: Layout, samples: Option<&mut Samples>) -> Result<()> {
+    if stop_requested() {
+        return Err(Error::Interrupted(
+            "the bench stopped before its last case; no table".into(),
+        ));
+    }
     run.layout = layout;
     let (t, steps) = (Instant::now(), run.env_steps);
     let log = run.step()?;

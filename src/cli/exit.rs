@@ -4,8 +4,10 @@
 //! - 1: an error, printed as one line `error: ...` (a failed write to standard output too,
 //!   e.g. a full disk: `error: standard output: ...`).
 //! - 2: a bad command line (clap's usage errors).
-//! - 130 (128 + SIGINT): interrupted: SIGINT or SIGTERM asked the command to stop (a
-//!   training run writes its checkpoint, and the message says how to continue).
+//! - 130 (128 + SIGINT): interrupted. The first SIGINT or SIGTERM asks `train`,
+//!   `experiment`, `eval` and `bench` to stop after their current step (a training run writes
+//!   its checkpoint, and the message says how to continue); a second one, or the first to
+//!   any other command, ends the process at once.
 //! - 141 (128 + SIGPIPE): standard output was a pipe closed early (`sef ... | head`); the
 //!   process ends quietly, as Unix tools killed by SIGPIPE do.
 
@@ -21,10 +23,17 @@ const INTERRUPTED: u8 = 130;
 /// Exit status when standard output is a closed pipe.
 const BROKEN_PIPE: u8 = 141;
 
-/// Installs the SIGINT/SIGTERM handler: it sets [`sef::train::STOP`]; runs stop cleanly
-/// after their next iteration.
-pub fn on_signals() {
-    if let Err(e) = ctrlc::set_handler(|| sef::train::STOP.store(true, Ordering::Relaxed)) {
+/// Installs the SIGINT/SIGTERM handler. With `graceful`, the first signal sets
+/// [`sef::train::STOP`], which the command checks between its steps, and says so; the next
+/// one exits at once. Without it (commands that do not check STOP), the first one does.
+pub fn on_signals(graceful: bool) {
+    let handler = move || {
+        if !graceful || sef::train::STOP.swap(true, Ordering::Relaxed) {
+            std::process::exit(INTERRUPTED.into());
+        }
+        warn!("stopping after the current step; Ctrl-C again to quit at once");
+    };
+    if let Err(e) = ctrlc::set_handler(handler) {
         warn!("warning: no SIGINT/SIGTERM handler ({e}); an interrupt loses the work since the last checkpoint");
     }
 }

@@ -63,6 +63,15 @@ enum Command {
 }
 
 impl Command {
+    /// Whether the command checks [`sef::train::STOP`] between its steps, so a first
+    /// Ctrl-C can let it end cleanly; the others end at once.
+    fn stops_between_steps(&self) -> bool {
+        matches!(
+            self,
+            Command::Train(_) | Command::Experiment(_) | Command::Eval(_) | Command::Bench(_)
+        )
+    }
+
     fn run(self) -> sef::Result<()> {
         match self {
             Command::Train(args) => train::run(args),
@@ -86,7 +95,7 @@ impl Cli {
             warn!("error: {e}");
             return ExitCode::FAILURE;
         }
-        exit::on_signals();
+        exit::on_signals(self.command.stops_between_steps());
         exit::status(self.command.run().and_then(|()| output::flush()))
     }
 }
