@@ -13,10 +13,12 @@ use sef::iteration::{Method, Timing};
 use sef::losses::Layout;
 use sef::train::{Run, stop_requested};
 
+use super::values::at_least_one;
+
 #[derive(clap::Args)]
 pub struct Args {
     /// Measured iterations per case (after warm-up).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = at_least_one)]
     iterations: usize,
     /// Unmeasured iterations before the measured ones.
     #[arg(long, default_value_t = 3)]
@@ -45,7 +47,7 @@ pub fn run(args: Args) -> Result<()> {
         // The source tree's maps, so `sef bench` runs from any folder.
         default_cases(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/maps")))?
     };
-    let cases = select(cases, args.only.as_deref());
+    let cases = select(cases, args.only.as_deref())?;
     let (backend, warmup, iterations) = (args.backend, args.warmup, args.iterations);
     outln!(
         "sef bench on {backend}, {} threads: {} cases, {warmup} warm-up + {iterations} measured iterations each (medians)",
@@ -57,12 +59,21 @@ pub fn run(args: Args) -> Result<()> {
     out!("{timings}")
 }
 
-/// The cases whose name contains `only` (all without it).
-fn select(cases: Vec<Case>, only: Option<&str>) -> Vec<Case> {
-    cases
-        .into_iter()
-        .filter(|c| only.is_none_or(|o| c.name.contains(o)))
-        .collect()
+/// The cases whose name contains `only` (all without it); a value that matches none is an
+/// error that lists the names, rather than a bench of nothing.
+fn select(cases: Vec<Case>, only: Option<&str>) -> Result<Vec<Case>> {
+    let Some(only) = only else {
+        return Ok(cases);
+    };
+    let names: Vec<String> = cases.iter().map(|c| c.name.clone()).collect();
+    let chosen: Vec<Case> = cases.into_iter().filter(|c| c.name.contains(only)).collect();
+    if chosen.is_empty() {
+        return Err(Error::invalid(
+            "--only",
+            format!("{only:?} is in no case's name; the cases are: {}", names.join(", ")),
+        ));
+    }
+    Ok(chosen)
 }
 
 /// One benchmark case: a map (a paper map, or a generated one for `--scale`), a method and

@@ -5,12 +5,12 @@ use std::path::PathBuf;
 use sef::Backend;
 use sef::evaluate::EvalStarts;
 
-use super::values::at_least_one;
+use super::values::{Utf8Path, at_least_one};
 
 #[derive(clap::Args)]
 pub struct Args {
     /// A run folder or its checkpoint folder (or a model folder from `sef export`).
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     checkpoint: PathBuf,
     /// Episodes per task from random starts (default 100); see --every-cell.
     #[arg(long, default_value_t = 100, value_parser = at_least_one)]

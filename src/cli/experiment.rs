@@ -5,14 +5,15 @@ use std::path::PathBuf;
 
 use sef::experiment::{ExperimentConfig, Seeds, Shard};
 
-use super::values::at_least_one;
+use super::values::{Utf8Path, at_least_one};
 
 #[derive(clap::Args)]
 pub struct Args {
     /// Experiment config (TOML); without it, the built-in configs/paper/env1-gated.toml.
+    #[arg(value_parser = Utf8Path)]
     config: Option<PathBuf>,
     /// Output folder (default: artifacts/experiments/<name>).
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     out: Option<PathBuf>,
     /// Runs at a time, never more than the runs left (default: the number of cores); the
     /// threads split evenly between them.

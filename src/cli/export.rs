@@ -2,13 +2,15 @@
 
 use std::path::{Path, PathBuf};
 
+use super::values::Utf8Path;
+
 #[derive(clap::Args)]
 pub struct Args {
     /// A run folder or its checkpoint folder.
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     checkpoint: PathBuf,
     /// The model folder to write.
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     out: PathBuf,
 }
 

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use sef::env::Map;
 
 use super::map_inspect::{path_length_warnings, pictures, summary};
+use super::values::Utf8Path;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -18,6 +19,7 @@ enum MapCommand {
     /// Validate a map and print its summary; warn where episodes are too short for its paths.
     Check {
         /// The map file (TOML).
+        #[arg(value_parser = Utf8Path)]
         file: PathBuf,
         /// The episode length to check the shortest paths against (the train config's
         /// `max_steps`).
@@ -35,9 +37,10 @@ enum MapCommand {
     /// Render the map, its oracle regions and distance fields as PNG and SVG.
     Show {
         /// The map file (TOML).
+        #[arg(value_parser = Utf8Path)]
         file: PathBuf,
         /// Folder for the pictures.
-        #[arg(long, default_value = "artifacts/maps")]
+        #[arg(long, default_value = "artifacts/maps", value_parser = Utf8Path)]
         out: PathBuf,
     },
 }

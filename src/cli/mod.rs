@@ -100,7 +100,17 @@ impl Cli {
     }
 }
 
-/// The threads to use: `--threads`, by default the machine's cores.
+/// The threads to use: `--threads`, at most the cores this process may run on (more only
+/// contend for them: `--threads 32` on 2 cores ran 24 times slower, and `--threads 100000`
+/// never started), by default all of them.
 fn threads(asked: Option<usize>) -> usize {
-    asked.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match asked {
+        Some(n) if n > cores => {
+            warn!("warning: --threads {n} is more than the {cores} cores this process can use; using {cores}");
+            cores
+        }
+        Some(n) => n,
+        None => cores,
+    }
 }

@@ -2,13 +2,15 @@
 
 use std::path::PathBuf;
 
+use super::values::Utf8Path;
+
 #[derive(clap::Args)]
 pub struct Args {
     /// Experiment or run folders to aggregate.
-    #[arg(required = true)]
+    #[arg(required = true, value_parser = Utf8Path)]
     dirs: Vec<PathBuf>,
     /// Where to write (default: the first folder).
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     out: Option<PathBuf>,
 }
 

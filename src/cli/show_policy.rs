@@ -9,13 +9,15 @@ use sef::losses::Layout;
 use sef::plot::{Colorbar, GridPanel, heat, save_grids};
 use sef::train::Run;
 
+use super::values::Utf8Path;
+
 #[derive(clap::Args)]
 pub struct Args {
     /// A run folder, its checkpoint folder or a model folder.
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     checkpoint: PathBuf,
     /// Folder for policy.png and policy.svg.
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     out: PathBuf,
 }
 

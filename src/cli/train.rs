@@ -6,14 +6,15 @@ use std::path::PathBuf;
 use sef::{Backend, Method, Run, TrainConfig};
 
 use super::map_inspect::path_length_warnings;
+use super::values::Utf8Path;
 
 #[derive(clap::Args)]
 pub struct Args {
     /// A TOML config with any hyper-parameter (flags override it).
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     config: Option<PathBuf>,
     /// The map file [default: configs/maps/map1.toml].
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     map: Option<PathBuf>,
     /// The method to train [default: z].
     #[arg(long, value_enum)]
@@ -34,10 +35,10 @@ pub struct Args {
     #[arg(long, value_name = "K")]
     checkpoint_every: Option<usize>,
     /// Output folder (default: artifacts/runs/<map>-<method>-e<E>-s<seed>).
-    #[arg(long)]
+    #[arg(long, value_parser = Utf8Path)]
     out: Option<PathBuf>,
     /// Continue the run in this folder from its latest checkpoint (other flags are ignored).
-    #[arg(long, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out", "checkpoint_every"])]
+    #[arg(long, value_parser = Utf8Path, conflicts_with_all = ["config", "map", "method", "rollouts", "iterations", "seed", "out", "checkpoint_every"])]
     resume: Option<PathBuf>,
     /// Replace the run already in --out: it is moved aside to <out>.old-K, not deleted.
     #[arg(long, conflicts_with = "resume")]
