@@ -2,6 +2,7 @@
 
 mod sef_tests {
     pub mod cli;
+    pub mod commands;
     pub mod common;
     pub mod env;
     pub mod equivalence;
