@@ -14,8 +14,8 @@ use crate::config::TrainConfig;
 use crate::env::{Map, distance_fields};
 use crate::error::{Error, Result, read_input, read_text};
 use crate::files::{create_dir, lock_file, lock_folder, normalize, write_atomic};
-use crate::provenance::{EXPERIMENT_RECORD, ExperimentRecord, Identity, changed_keys};
 use crate::iteration::Method;
+use crate::provenance::{EXPERIMENT_RECORD, ExperimentRecord, Identity, changed_keys};
 use crate::report::{ReportOptions, find_runs, write_report};
 use crate::runs::{run_name, valid_variant_name};
 use crate::train::Run;
@@ -425,7 +425,11 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
             .map(|(keys, cells)| {
                 format!(
                     "{} ({} runs, e.g. {})",
-                    if keys.is_empty() { "settings".to_string() } else { keys.join(", ") },
+                    if keys.is_empty() {
+                        "settings".to_string()
+                    } else {
+                        keys.join(", ")
+                    },
                     cells.len(),
                     cells[0]
                 )
@@ -454,7 +458,10 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     };
     merged.grid = union.cells().iter().map(Cell::name).collect();
     if merged != before || held.as_ref() != Some(&union) {
-        write_atomic(&exp_path, toml::to_string(&union).expect("configs serialize").as_bytes())?;
+        write_atomic(
+            &exp_path,
+            toml::to_string(&union).expect("configs serialize").as_bytes(),
+        )?;
         write_atomic(&out.join(EXPERIMENT_RECORD), merged.to_toml().as_bytes())?;
     }
     Ok(())
@@ -632,7 +639,10 @@ fn run_cell(cfg: &ExperimentConfig, cell: &Cell, dir: &Path, bar: &ProgressBar) 
         if !changed.is_empty() {
             return Err(Error::invalid(
                 dir.display().to_string(),
-                format!("holds a run with other settings than its cell's: {}", changed.join(", ")),
+                format!(
+                    "holds a run with other settings than its cell's: {}",
+                    changed.join(", ")
+                ),
             ));
         }
         run
@@ -656,8 +666,8 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
     let (title, config_text, report_cfg) = match &exp {
         Some(p) => {
             let text = read_text(p)?;
-            let cfg: ExperimentConfig =
-                toml::from_str(&text).map_err(|e| Error::toml(&p.display().to_string(), "bad experiment config", &text, &e))?;
+            let cfg: ExperimentConfig = toml::from_str(&text)
+                .map_err(|e| Error::toml(&p.display().to_string(), "bad experiment config", &text, &e))?;
             (cfg.name.clone(), Some(text), cfg.report)
         }
         None => (

@@ -8,12 +8,12 @@ use plotters::prelude::*;
 
 use super::Groups;
 use super::stats::{bootstrap, mean, moving_average};
-use crate::train::stop_point;
 use crate::env::{Map, Oracle};
 use crate::error::{Error, Result, read_text};
 use crate::iteration::Method;
 use crate::plot::{Colorbar, Figure, GridPanel, PALETTE, heat, save_figure, save_grids};
 use crate::sharing::z::pairs;
+use crate::train::stop_point;
 
 fn method_color(m: Method) -> RGBColor {
     PALETTE[Method::ALL.iter().position(|x| *x == m).unwrap_or(0)]

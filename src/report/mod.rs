@@ -209,7 +209,12 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Found> {
             }
         }
     }
-    let names = || dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ");
+    let names = || {
+        dirs.iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     let mut found = Vec::new();
     for d in dirs {
         if !d.is_dir() {
@@ -380,8 +385,7 @@ fn as_recorded(dir: &Path, runs: &[RunData], warnings: &mut Vec<String>) -> Resu
                     format!(
                         "is not the run {} records for it: {}; retrained by hand? move it out of the experiment folder, or rerun the cell",
                         dir.join(crate::provenance::EXPERIMENT_RECORD).display(),
-                        changed_keys(&record.cell_settings(&name).unwrap_or_default(), &r.identity.settings)
-                            .join(", ")
+                        changed_keys(&record.cell_settings(&name).unwrap_or_default(), &r.identity.settings).join(", ")
                     ),
                 ));
             }

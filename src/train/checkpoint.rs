@@ -16,15 +16,15 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::{Run, stream};
-use crate::env::StartTable;
 use crate::agent::Agent;
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::env::Map;
+use crate::env::StartTable;
 use crate::error::{Error, Result, read_text};
 use crate::files::{Staged, create_dir, fingerprint, previous, replace_dir, swap_dir, write_atomic};
-use crate::provenance::RUN_RECORD;
 use crate::iteration::Method;
+use crate::provenance::RUN_RECORD;
 
 /// Bumped whenever the layout changes; newer checkpoints are refused, not misread. Format 2
 /// carries the start table (`starts.txt`); format 1 checkpoints still load, reading the
@@ -134,7 +134,9 @@ pub fn export(run: &Run, out: &Path) -> Result<()> {
             };
             return Err(Error::invalid(
                 out.display().to_string(),
-                format!("{what}; an export writes only into a new or empty folder or over an earlier export: choose another --out"),
+                format!(
+                    "{what}; an export writes only into a new or empty folder or over an earlier export: choose another --out"
+                ),
             ));
         }
     }
@@ -155,7 +157,9 @@ pub fn export(run: &Run, out: &Path) -> Result<()> {
 /// Whether folder `dir`, holding `entries`, is a model export: a config, a record and a
 /// checkpoint without optimizer state, nothing else.
 fn is_export(dir: &Path, entries: &[String]) -> bool {
-    entries.iter().all(|e| ["config.toml", RUN_RECORD, "checkpoint"].contains(&e.as_str()))
+    entries
+        .iter()
+        .all(|e| ["config.toml", RUN_RECORD, "checkpoint"].contains(&e.as_str()))
         && resolve(dir).is_ok_and(|c| !is_training(&c))
 }
 

@@ -12,15 +12,15 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::agent::{Agent, memory_estimate};
+use crate::backend::Backend;
 use crate::config::{Starts, TrainConfig};
 use crate::cpu::on_busy_pool;
 use crate::env::{DistanceField, Map, Oracle, StartSchedule, StartTable, distance_fields};
 use crate::error::{Error, Result};
-use crate::backend::Backend;
 use crate::files::{FolderLock, lock_folder, move_aside, write_atomic};
-use crate::provenance::{Identity, RUN_RECORD, RunRecord, changed_keys};
 use crate::iteration::{IterationLog, Method, Streams, World, iterate};
 use crate::losses::Layout;
+use crate::provenance::{Identity, RUN_RECORD, RunRecord, changed_keys};
 use crate::sharing::z::pairs;
 
 /// Set by the CLI's SIGINT/SIGTERM handler: runs stop cleanly after their next iteration.
@@ -35,7 +35,9 @@ pub fn stop_requested() -> bool {
 /// requested, saying what `doing` was (e.g. "the report").
 pub fn stop_point(doing: &str) -> Result<()> {
     if stop_requested() {
-        return Err(Error::Interrupted(format!("{doing} stopped; every file it wrote is complete")));
+        return Err(Error::Interrupted(format!(
+            "{doing} stopped; every file it wrote is complete"
+        )));
     }
     Ok(())
 }
@@ -143,7 +145,10 @@ pub fn world_parts(
     if config.method == Method::Z && map.n_tasks() < 2 {
         return Err(Error::invalid(
             "config field `method`",
-            format!("z learns when to share between tasks, and map {} has one task", map.name),
+            format!(
+                "z learns when to share between tasks, and map {} has one task",
+                map.name
+            ),
         ));
     }
     let oracle = match config.method {

@@ -394,7 +394,9 @@ fn many_variants_get_one_curves_figure_each() {
     };
     experiment::run(&cfg, dir.path(), 2, Shard::ALL, false).unwrap();
     // 2 methods × 5 variants = 10 curves, more than the palette tells apart.
-    let files = experiment::report(&[dir.path().to_path_buf()], dir.path()).unwrap().files;
+    let files = experiment::report(&[dir.path().to_path_buf()], dir.path())
+        .unwrap()
+        .files;
     assert!(!files.contains(&"curves.png".to_string()), "{files:?}");
     for i in 1..=5 {
         let f = format!("curves_zc{i}.png");

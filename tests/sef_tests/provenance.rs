@@ -36,7 +36,10 @@ fn an_edited_experiment_is_refused_before_any_work_naming_the_changed_keys() {
     let mut edited = small("").unwrap();
     edited.train.insert("lr_policy".into(), 0.05.into());
     let err = run_all(&edited, &out).unwrap_err().to_string();
-    assert!(err.contains("lr_policy: 0.005 -> 0.05") && err.contains("(1 runs, e.g. z-e2-s1)"), "{err}");
+    assert!(
+        err.contains("lr_policy: 0.005 -> 0.05") && err.contains("(1 runs, e.g. z-e2-s1)"),
+        "{err}"
+    );
     assert!(err.contains("--out") && err.contains("--force"), "{err}");
     // Another experiment into the folder: refused too.
     let other = ExperimentConfig {
@@ -44,7 +47,10 @@ fn an_edited_experiment_is_refused_before_any_work_naming_the_changed_keys() {
         ..small("").unwrap()
     };
     let err = run_all(&other, &out).unwrap_err().to_string();
-    assert!(err.contains("holds experiment `small`") && err.contains("not `other`"), "{err}");
+    assert!(
+        err.contains("holds experiment `small`") && err.contains("not `other`"),
+        "{err}"
+    );
     // Fewer iterations than the folder's runs have: refused.
     let shorter = ExperimentConfig {
         iterations: 2,
@@ -72,7 +78,10 @@ fn an_edited_experiment_is_refused_before_any_work_naming_the_changed_keys() {
     // The report warns of the cells the union grid lacks (seed 1 at E = 3).
     let report = experiment::report(std::slice::from_ref(&out), &out).unwrap();
     assert!(
-        report.warnings.iter().any(|w| w.contains("incomplete") && w.contains("z-e3-s1 (not run)")),
+        report
+            .warnings
+            .iter()
+            .any(|w| w.contains("incomplete") && w.contains("z-e3-s1 (not run)")),
         "{:?}",
         report.warnings
     );
@@ -115,14 +124,20 @@ fn every_cell_is_checked_before_the_first_run_trains() {
         let text = format!(
             "name = \"x\"\nmap = \"one.toml\"\nmethods = {methods}\nrollouts = [2]\nseeds = [1]\niterations = 2\n{extra}"
         );
-        ExperimentConfig::parse(&text, "x.toml", dir.path()).map(|_| ()).unwrap_err().to_string()
+        ExperimentConfig::parse(&text, "x.toml", dir.path())
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
     };
     // Z needs two tasks, on a map with one, whichever method comes first.
     let err = exp("[\"independent\", \"z\"]", "");
     assert!(err.contains("run z-e2-s1") && err.contains("has one task"), "{err}");
     // The oracle of a map's regions, on a map without: refused for the oracle's cells.
     let err = exp("[\"independent\", \"oracle\"]", "[train]\noracle = \"regions\"\n");
-    assert!(err.contains("run oracle-e2-s1") && err.contains("has no regions"), "{err}");
+    assert!(
+        err.contains("run oracle-e2-s1") && err.contains("has no regions"),
+        "{err}"
+    );
     // A report pair the map does not have.
     let err = ExperimentConfig::parse(
         "name = \"x\"\nmap = \"maps/map1.toml\"\nmethods = [\"z\"]\nrollouts = [2]\nseeds = [1]\niterations = 2\n[report]\npair = [0, 5]\n",
@@ -158,7 +173,15 @@ fn two_shards_train_into_one_folder_at_once_and_report_the_whole_grid() {
     let out = dir.path().join("shared");
     let shard = |i: usize| {
         sef_command()
-            .args(["--threads", "1", "experiment", path(&file), "--quiet", "--out", path(&out)])
+            .args([
+                "--threads",
+                "1",
+                "experiment",
+                path(&file),
+                "--quiet",
+                "--out",
+                path(&out),
+            ])
             .args(["--shard", &format!("{i}/2")])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -243,25 +266,32 @@ fn a_run_reached_twice_counts_once_and_two_runs_of_one_cell_are_refused() {
     config.lr_policy = 0.05;
     std::fs::remove_dir_all(&cell).unwrap();
     sef::Run::new(config).unwrap().train(&cell, &mut |_, _| {}).unwrap();
-    let err = experiment::report(&[exp.clone(), copy.clone()], &out).unwrap_err().to_string();
+    let err = experiment::report(&[exp.clone(), copy.clone()], &out)
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("two different runs") && err.contains("lr_policy: 0.05 -> 0.005") && err.contains("copy/z-e2-s2"),
         "{err}"
     );
     // Alone, the copy averages seed 1 with a seed 2 of other settings: refused as well.
-    let err = experiment::report(std::slice::from_ref(&copy), &out).unwrap_err().to_string();
+    let err = experiment::report(std::slice::from_ref(&copy), &out)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("cannot be averaged") && err.contains("lr_policy"), "{err}");
     // And in the experiment folder, a cell retrained by hand is not its cell's run.
     std::fs::remove_dir_all(exp.join("z-e2-s2")).unwrap();
     std::fs::rename(&cell, exp.join("z-e2-s2")).unwrap();
-    let err = experiment::report(std::slice::from_ref(&exp), &out).unwrap_err().to_string();
+    let err = experiment::report(std::slice::from_ref(&exp), &out)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("lr_policy"), "{err}");
 }
 
 #[test]
 fn maps_are_compared_by_content_not_by_file_name() {
     let dir = tempfile::tempdir().unwrap();
-    let map1 = read(&repo("configs/maps/map1.toml")).replace("../starts/", &format!("{}/", repo("configs/starts").display()));
+    let map1 =
+        read(&repo("configs/maps/map1.toml")).replace("../starts/", &format!("{}/", repo("configs/starts").display()));
     let train = |map_text: &str, file: &str, out: &str, seed: u64| {
         let map = dir.path().join(file);
         std::fs::create_dir_all(map.parent().unwrap()).unwrap();
@@ -275,7 +305,10 @@ fn maps_are_compared_by_content_not_by_file_name() {
             hidden: vec![8],
             ..sef::TrainConfig::default()
         };
-        sef::Run::new(config).unwrap().train(&dir.path().join(out), &mut |_, _| {}).unwrap();
+        sef::Run::new(config)
+            .unwrap()
+            .train(&dir.path().join(out), &mut |_, _| {})
+            .unwrap();
         // The map file may change or go after training: the run knows its map by content.
         std::fs::remove_file(dir.path().join(file)).unwrap();
     };
@@ -287,7 +320,9 @@ fn maps_are_compared_by_content_not_by_file_name() {
     // Another map under a file name used before: refused.
     let edited = map1.replace("name = \"", "name = \"edited ");
     train(&edited, "a/map.toml", "runs/r3", 3);
-    let err = experiment::report(&[dir.path().join("runs")], &out).unwrap_err().to_string();
+    let err = experiment::report(&[dir.path().join("runs")], &out)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("different maps") && err.contains("edited"), "{err}");
 }
 
@@ -297,25 +332,56 @@ fn resume_refuses_an_edited_config_and_trains_further_when_asked() {
     let out = dir.path().join("run");
     let map = repo("configs/maps/map1.toml");
     let train = sef(&[
-        "train", "--quiet", "--map", path(&map), "--method", "z", "--rollouts", "2", "--iterations", "3", "--out",
+        "train",
+        "--quiet",
+        "--map",
+        path(&map),
+        "--method",
+        "z",
+        "--rollouts",
+        "2",
+        "--iterations",
+        "3",
+        "--out",
         path(&out),
     ]);
     assert!(train.status.success(), "{}", output_text(&train));
     let config = read(&out.join("config.toml"));
-    std::fs::write(out.join("config.toml"), config.replace("lr_value = 0.005", "lr_value = 0.5")).unwrap();
+    std::fs::write(
+        out.join("config.toml"),
+        config.replace("lr_value = 0.005", "lr_value = 0.5"),
+    )
+    .unwrap();
     let refused = sef(&["train", "--resume", path(&out)]);
     assert_eq!(refused.status.code(), Some(1));
     let text = output_text(&refused);
-    assert!(text.contains("lr_value: 0.005 -> 0.5") && text.contains("edited since the checkpoint"), "{text}");
+    assert!(
+        text.contains("lr_value: 0.005 -> 0.5") && text.contains("edited since the checkpoint"),
+        "{text}"
+    );
     // More iterations in config.toml is no edit of what the run is: it trains on.
-    std::fs::write(out.join("config.toml"), config.replace("iterations = 3", "iterations = 5")).unwrap();
+    std::fs::write(
+        out.join("config.toml"),
+        config.replace("iterations = 3", "iterations = 5"),
+    )
+    .unwrap();
     let resumed = sef(&["train", "--quiet", "--resume", path(&out)]);
     assert!(resumed.status.success(), "{}", output_text(&resumed));
     assert_eq!(experiment::completed(&out), 5);
     // The run is the one trained for 5 iterations from the start.
     let straight = dir.path().join("straight");
     let run = sef(&[
-        "train", "--quiet", "--map", path(&map), "--method", "z", "--rollouts", "2", "--iterations", "5", "--out",
+        "train",
+        "--quiet",
+        "--map",
+        path(&map),
+        "--method",
+        "z",
+        "--rollouts",
+        "2",
+        "--iterations",
+        "5",
+        "--out",
         path(&straight),
     ]);
     assert!(run.status.success(), "{}", output_text(&run));
@@ -343,7 +409,10 @@ fn a_run_with_a_start_table_keeps_it_wherever_the_run_goes() {
         ..sef::TrainConfig::default()
     };
     let (straight, moved) = (dir.path().join("straight"), dir.path().join("moved"));
-    sef::Run::new(config.clone()).unwrap().train(&straight, &mut |_, _| {}).unwrap();
+    sef::Run::new(config.clone())
+        .unwrap()
+        .train(&straight, &mut |_, _| {})
+        .unwrap();
     let mut half = sef::Run::new(sef::TrainConfig {
         iterations: 2,
         ..config
@@ -424,7 +493,10 @@ fn a_cell_another_process_trains_is_left_to_it_and_said() {
     let held = sef::files::lock_folder(&out.join("z-e2-s2")).unwrap();
     let err = run_all(&cfg, &out).unwrap_err();
     assert!(matches!(err, sef::Error::Busy(_)), "{err}");
-    assert!(err.to_string().contains("(z-e2-s2)") && err.to_string().contains("another sef process"), "{err}");
+    assert!(
+        err.to_string().contains("(z-e2-s2)") && err.to_string().contains("another sef process"),
+        "{err}"
+    );
     assert_eq!(experiment::completed(&out.join("z-e2-s1")), 3);
     drop(held);
     assert_eq!(run_all(&cfg, &out).unwrap().done, ["z-e2-s2"]);
@@ -444,7 +516,17 @@ fn an_interrupted_experiment_starts_none_of_the_queued_cells() {
     .unwrap();
     let out = dir.path().join("exp");
     let child = sef_command()
-        .args(["--threads", "1", "experiment", path(&file), "--quiet", "--jobs", "1", "--out", path(&out)])
+        .args([
+            "--threads",
+            "1",
+            "experiment",
+            path(&file),
+            "--quiet",
+            "--jobs",
+            "1",
+            "--out",
+            path(&out),
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

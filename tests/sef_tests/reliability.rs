@@ -181,6 +181,16 @@ fn bad_inputs() -> Vec<(Vec<&'static str>, i32, &'static str)> {
             "config field `hidden`: on map map1 the networks of hidden widths [100000, 100000] need about",
         ),
         (
+            vec!["train", "--config", "{dir}/long.toml"],
+            1,
+            "config fields `max_steps` and `rollouts`: on map",
+        ),
+        (
+            vec!["map", "check", "{dir}/bigmap.toml"],
+            1,
+            "bigmap.toml: larger than 16 MiB: not a sef input file",
+        ),
+        (
             vec!["--threads", "0", "train"],
             2,
             "invalid value '0' for '--threads <THREADS>': must be at least 1",
@@ -389,6 +399,17 @@ fn bad_inputs_get_clear_messages_and_exit_codes() {
     w("type.toml", "rollouts = \"eight\"\n".into());
     w("steps.toml", "max_steps = 0\n".into());
     w("huge.toml", "hidden = [100000, 100000]\n".into());
+    // Every task's 256 episodes of up to 100,000 steps on a house with 10 tasks: tens of GB
+    // of episodes, refused before any is run.
+    w("house.toml", sef::env::house(60, 10).unwrap());
+    w(
+        "long.toml",
+        format!(
+            "map = {:?}\nmethod = \"z\"\nrollouts = 256\nmax_steps = 100000\n",
+            dir.path().join("house.toml")
+        ),
+    );
+    w("bigmap.toml", " ".repeat(17 << 20));
     let two_tasks =
         "name = \"r\"\ngrid = \"\"\"\n#####\n#0.1#\n#####\n\"\"\"\nregions = \"\"\"\n#####\n#aaa#\n#####\n\"\"\"\n";
     w("emptygroup.toml", format!("{two_tasks}[sharing]\na = [[0, 1], []]\n"));
@@ -842,14 +863,25 @@ fn ctrl_c_stops_a_report_at_once_leaving_only_complete_files() {
     let out = dir.path().join("report");
     // The committed environment 2 study: 120 runs, a few seconds of reading and drawing.
     let child = sef_command()
-        .args(["report", "artifacts/reference/env2-five-rooms", "--out", out.to_str().unwrap()])
+        .args([
+            "report",
+            "artifacts/reference/env2-five-rooms",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(800));
     let sent = Instant::now();
-    assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
     let o = child.wait_with_output().unwrap();
     assert!(sent.elapsed() < Duration::from_secs(1), "took {:?}", sent.elapsed());
     assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));
@@ -860,7 +892,10 @@ fn ctrl_c_stops_a_report_at_once_leaving_only_complete_files() {
         assert!(!name.starts_with('.'), "{name} left behind");
         if name.ends_with(".png") {
             let bytes = std::fs::read(&p).unwrap();
-            assert!(bytes.len() > 12 && &bytes[bytes.len() - 8..bytes.len() - 4] == b"IEND", "{name}");
+            assert!(
+                bytes.len() > 12 && &bytes[bytes.len() - 8..bytes.len() - 4] == b"IEND",
+                "{name}"
+            );
         }
     }
 }
