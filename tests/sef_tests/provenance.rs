@@ -158,18 +158,23 @@ fn path(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// Writes experiment file `dir/NAME.toml` on shipped map `map` with the rest of its text.
+fn experiment_file(dir: &Path, name: &str, map: &str, rest: &str) -> PathBuf {
+    let file = dir.join(format!("{name}.toml"));
+    let map = repo(&format!("configs/maps/{map}.toml"));
+    std::fs::write(&file, format!("name = \"{name}\"\nmap = {map:?}\n{rest}")).unwrap();
+    file
+}
+
 #[test]
 fn two_shards_train_into_one_folder_at_once_and_report_the_whole_grid() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("two.toml");
-    std::fs::write(
-        &file,
-        format!(
-            "name = \"two\"\nmap = {:?}\nmethods = [\"independent\", \"z\"]\nrollouts = [2]\nseeds = [1, 2]\niterations = 300\n[train]\nhidden = [16]\ncheckpoint_every = 50\nzmap_every = 50\n",
-            repo("configs/maps/map1.toml")
-        ),
-    )
-    .unwrap();
+    let file = experiment_file(
+        dir.path(),
+        "two",
+        "map1",
+        "methods = [\"independent\", \"z\"]\nrollouts = [2]\nseeds = [1, 2]\niterations = 300\n[train]\nhidden = [16]\ncheckpoint_every = 50\nzmap_every = 50\n",
+    );
     let out = dir.path().join("shared");
     let shard = |i: usize| {
         sef_command()
@@ -505,15 +510,12 @@ fn a_cell_another_process_trains_is_left_to_it_and_said() {
 #[test]
 fn an_interrupted_experiment_starts_none_of_the_queued_cells() {
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("four.toml");
-    std::fs::write(
-        &file,
-        format!(
-            "name = \"four\"\nmap = {:?}\nmethods = [\"z\"]\nrollouts = [8]\nseeds = [1, 2, 3, 4]\niterations = 2000\n",
-            repo("configs/maps/map2.toml")
-        ),
-    )
-    .unwrap();
+    let file = experiment_file(
+        dir.path(),
+        "four",
+        "map2",
+        "methods = [\"z\"]\nrollouts = [8]\nseeds = [1, 2, 3, 4]\niterations = 2000\n",
+    );
     let out = dir.path().join("exp");
     let child = sef_command()
         .args([
