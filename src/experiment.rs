@@ -60,6 +60,10 @@ pub struct ExperimentConfig {
     pub rollouts: Vec<usize>,
     pub seeds: Vec<u64>,
     pub iterations: usize,
+    /// A train config file (relative to the experiment file) whose keys apply to every run
+    /// before `[train]`'s: a profile such as `configs/profiles/authors-code.toml`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<PathBuf>,
     /// Overrides of any training hyper-parameter (the keys of a train config).
     #[serde(default)]
     pub train: toml::Table,
@@ -113,6 +117,19 @@ impl ExperimentConfig {
         let mut cfg: ExperimentConfig =
             toml::from_str(text).map_err(|e| Error::toml(origin, "bad experiment config", text, &e))?;
         cfg.map = normalize(&base.join(&cfg.map));
+        // Profiles are named relative to the experiment file, kept relative to here.
+        cfg.profile = cfg.profile.map(|p| normalize(&base.join(p)));
+        for (name, table) in cfg.variants.iter_mut() {
+            if let Some(v) = table.get_mut(PROFILE) {
+                let path = v.as_str().ok_or_else(|| {
+                    Error::invalid(
+                        format!("{origin}: [variants.{name}].{PROFILE}"),
+                        "expected the path of a train config file",
+                    )
+                })?;
+                *v = normalize(&base.join(path)).display().to_string().into();
+            }
+        }
         let field =
             |name: &str, ok: bool, expected: &str| Error::require(ok, format!("{origin}: field `{name}`"), expected);
         field("methods", !cfg.methods.is_empty(), "at least one method")?;
@@ -207,21 +224,28 @@ impl ExperimentConfig {
         out
     }
 
-    /// The training config of one cell: defaults, then `[train]`, then the cell's variant,
-    /// then the cell's values.
+    /// The training config of one cell: defaults, then the experiment's profile, `[train]`,
+    /// the variant's profile and the variant's own keys, then the cell's values.
     pub fn train_config(&self, cell: &Cell, origin: &str) -> Result<TrainConfig> {
-        let mut table = toml::Table::try_from(TrainConfig::default()).expect("configs serialize");
-        let variant = match &cell.variant {
-            Some(v) => {
-                let overrides = self.variants.get(v).ok_or_else(|| {
-                    Error::invalid(format!("{origin}: variant `{v}`"), "a variant of the experiment file")
-                })?;
-                Some((format!("[variants.{v}]"), overrides))
+        let mut sections = Vec::new();
+        if let Some(p) = &self.profile {
+            sections.push((format!("profile {}", p.display()), profile(p)?));
+        }
+        sections.push(("[train]".to_string(), self.train.clone()));
+        if let Some(v) = &cell.variant {
+            let overrides = self.variants.get(v).ok_or_else(|| {
+                Error::invalid(format!("{origin}: variant `{v}`"), "a variant of the experiment file")
+            })?;
+            let mut own = overrides.clone();
+            if let Some(p) = own.remove(PROFILE) {
+                let p = PathBuf::from(p.as_str().unwrap_or_default());
+                sections.push((format!("profile {} of [variants.{v}]", p.display()), profile(&p)?));
             }
-            None => None,
-        };
+            sections.push((format!("[variants.{v}]"), own));
+        }
+        let mut table = toml::Table::try_from(TrainConfig::default()).expect("configs serialize");
         let mut cfg = TrainConfig::default();
-        for (section, overrides) in std::iter::once(("[train]".to_string(), &self.train)).chain(variant) {
+        for (section, overrides) in sections {
             for (k, v) in overrides {
                 if GRID_KEYS.contains(&k.as_str()) {
                     return Err(Error::invalid(
@@ -229,7 +253,7 @@ impl ExperimentConfig {
                         format!("set by the experiment's grid; remove it from {section}"),
                     ));
                 }
-                table.insert(k.clone(), v.clone());
+                table.insert(k, v);
             }
             // Read after each section, so an error names the section it comes from.
             cfg = table.clone().try_into().map_err(|e: toml::de::Error| {
@@ -243,6 +267,17 @@ impl ExperimentConfig {
         cfg.iterations = self.iterations;
         Ok(cfg)
     }
+}
+
+/// The key of a variant that names a profile.
+const PROFILE: &str = "profile";
+
+/// The keys of train config file `path` (a profile), checked as a train config.
+fn profile(path: &Path) -> Result<toml::Table> {
+    let text = read_input(path)?;
+    let origin = path.display().to_string();
+    TrainConfig::parse(&text, &origin)?;
+    toml::from_str(&text).map_err(|e| Error::toml(&origin, "bad config", &text, &e))
 }
 
 /// Parses a seed list: ranges and single seeds separated by commas (`1-10`, `1,2,5`,

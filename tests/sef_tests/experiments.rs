@@ -421,3 +421,50 @@ fn seed_lists_parse_ranges_and_refuse_repeats() {
         assert!(e.contains(why), "{bad}: {e}");
     }
 }
+
+#[test]
+fn profiles_apply_before_train_and_variants_and_refuse_grid_keys() {
+    // The shipped authors' code profile, from an experiment file: every run gets its keys.
+    let cfg = ExperimentConfig::load(&repo("configs/paper/env2-five-rooms-authors-code.toml")).unwrap();
+    let train = cfg.train_config(&cfg.cells()[0], "env2").unwrap();
+    assert_eq!(train.hidden, vec![256]);
+    assert_eq!(train.variant, sef::sharing::Variant::Head);
+    assert_eq!(train.starts, sef::config::Starts::Table);
+    // The same profile as `sef train --config` gives the same config, flags aside.
+    let direct = sef::TrainConfig::load(&repo("configs/profiles/authors-code.toml")).unwrap();
+    assert_eq!((direct.hidden, direct.variant, direct.starts), (train.hidden, train.variant, train.starts));
+    // Inside a variant: its profile, then its own keys, after [train].
+    let text = r#"
+name = "p"
+map = "maps/map2.toml"
+methods = ["z"]
+rollouts = [8]
+seeds = [1]
+iterations = 2
+[train]
+z_c = 0.2
+[variants.paper]
+[variants.code]
+profile = "profiles/authors-code.toml"
+lr_z = 0.01
+"#;
+    let cfg = ExperimentConfig::parse(text, "p.toml", &repo("configs")).unwrap();
+    let by_variant: Vec<(Option<String>, sef::TrainConfig)> = cfg
+        .cells()
+        .iter()
+        .map(|c| (c.variant.clone(), cfg.train_config(c, "p").unwrap()))
+        .collect();
+    let code = &by_variant.iter().find(|(v, _)| v.as_deref() == Some("code")).unwrap().1;
+    let paper = &by_variant.iter().find(|(v, _)| v.as_deref() == Some("paper")).unwrap().1;
+    assert_eq!((code.hidden.clone(), code.lr_z, code.z_c), (vec![256], 0.01, 0.3));
+    assert_eq!((paper.hidden.clone(), paper.z_c), (vec![256, 256], 0.2));
+    // A profile may not set what the grid sets.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bad.toml"), "hidden = [8]\nseed = 3\n").unwrap();
+    let text = format!(
+        "name = \"b\"\nmap = {:?}\nprofile = \"bad.toml\"\nmethods = [\"z\"]\nrollouts = [2]\nseeds = [1]\niterations = 2\n",
+        repo("configs/maps/map1.toml")
+    );
+    let err = ExperimentConfig::parse(&text, "b.toml", dir.path()).unwrap_err().to_string();
+    assert!(err.contains("bad.toml.seed") && err.contains("set by the experiment's grid"), "{err}");
+}
