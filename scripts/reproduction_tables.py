@@ -4,7 +4,8 @@ Usage (from the repository root, Python 3 standard library only):
     python3 scripts/reproduction_tables.py artifacts/reference > tables.md
 
 Reads each run's curves.csv (and the Z runs' zmaps.csv, and each report's z_agreement.csv)
-under artifacts/reference/{env1-gated,env2-five-rooms,env3-open} and the ablation folders;
+under artifacts/reference/{env1-gated,env2-five-rooms,env3-open}, the same under the
+authors' code profile (`<env>-authors-code`, where present) and the ablation folders;
 95% intervals are percentile bootstraps over the 10 seeds (10,000 resamples, fixed seeds),
 differences paired by seed.
 """
@@ -22,14 +23,14 @@ def boot(xs, seed=0, n=10000):
 
 def fmt(e, d=2): return f"{e[0]:.{d}f} [{e[1]:.{d}f}, {e[2]:.{d}f}]"
 
-def load(folder):
+def load(folder, column='redundant_steps'):
     runs = {}
     for d in sorted(os.listdir(folder)):
         p = os.path.join(folder, d, 'curves.csv')
         if not os.path.isfile(p): continue
         per = defaultdict(dict)
         for r in csv.DictReader(open(p)):
-            per[int(r['task'])][int(r['iteration'])] = float(r['redundant_steps'])
+            per[int(r['task'])][int(r['iteration'])] = float(r[column])
         tasks = [ [per[k][i] for i in sorted(per[k])] for k in sorted(per)]
         runs[d] = tasks
     return runs
@@ -40,7 +41,9 @@ def final(tasks): return st.mean(avg(tasks)[-10:])
 def name(m, e, s, v=None): return f"{m}-{v}-e{e}-s{s}" if v else f"{m}-e{e}-s{s}"
 
 SEEDS = range(1, 11)
-envs = [('env1-gated', 2), ('env2-five-rooms', 4), ('env3-open', 4)]
+# The paper's settings and, where its runs are there, the authors' code profile.
+envs = [(env + profile, n) for env, n in [('env1-gated', 2), ('env2-five-rooms', 4), ('env3-open', 4)]
+        for profile in ('', '-authors-code') if os.path.isdir(os.path.join(ROOT, env + profile))]
 RUNS = {env: load(os.path.join(ROOT, env)) for env, _ in envs}
 out = []
 def p(*a): out.append(' '.join(str(x) for x in a))
@@ -67,6 +70,16 @@ for env, n, e, runs in grid():
     cells = [fmt(boot([final(runs[name(m, e, s)]) for s in SEEDS])) for m in ('independent', 'compound', 'oracle', 'z')]
     p(f"| {env} | {e} | " + " | ".join(cells) + " |")
 p("")
+p("### Mean return over tasks at iterations 500 and 1000 (each the mean of iterations 491-500 and 991-1000), 95% bootstrap CI over 10 seeds\n")
+p("| environment | E | iteration | independent | compound | oracle | z |")
+p("|---|---|---|---|---|---|---|")
+RETURNS = {env: load(os.path.join(ROOT, env), 'return') for env, _ in envs}
+for env, n, e, _ in grid():
+    for it in (500, 1000):
+        cells = [fmt(boot([st.mean(avg(RETURNS[env][name(m, e, s)])[it - 10:it]) for s in SEEDS]), 3)
+                 for m in ('independent', 'compound', 'oracle', 'z')]
+        p(f"| {env} | {e} | {it} | " + " | ".join(cells) + " |")
+p("")
 p("### C2: tasks stuck at the end (a task's mean redundant steps over iterations 991-1000 above 10), out of 10 seeds × tasks\n")
 p("| environment | E | independent | compound | oracle | z |")
 p("|---|---|---|---|---|---|")
@@ -84,8 +97,10 @@ for env, n, e, runs in grid():
     az = [auc(runs[name('z', e, s)]) for s in SEEDS]; ao = [auc(runs[name('oracle', e, s)]) for s in SEEDS]
     ai = [auc(runs[name('independent', e, s)]) for s in SEEDS]
     fz = [final(runs[name('z', e, s)]) for s in SEEDS]; fo = [final(runs[name('oracle', e, s)]) for s in SEEDS]
-    kept = (st.mean(ai) - st.mean(az)) / (st.mean(ai) - st.mean(ao))
-    p(f"| {env} | {e} | {fmt(boot([x - y for x, y in zip(az, ao)], 3))} | {fmt(boot([x - y for x, y in zip(fz, fo)], 4))} | {kept:.0%} |")
+    # A share of the oracle's gain means nothing where the oracle gains nothing.
+    gain = st.mean(ai) - st.mean(ao)
+    kept = f"{(st.mean(ai) - st.mean(az)) / gain:.0%}" if gain > 0 else "n/a"
+    p(f"| {env} | {e} | {fmt(boot([x - y for x, y in zip(az, ao)], 3))} | {fmt(boot([x - y for x, y in zip(fz, fo)], 4))} | {kept} |")
 p("")
 p("### C5: Z's precision and recall against the oracle (Z(share | s) > 0.5 on every free cell), E = 16, mean over 10 seeds [95% CI]; `base` = the oracle's share of cells (a Z sharing everywhere has that precision)\n")
 p("| environment | pair | iteration | precision | base | recall |")

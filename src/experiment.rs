@@ -16,7 +16,7 @@ use crate::error::{Error, Result, read_input, read_text};
 use crate::files::{create_dir, lock_file, lock_folder, normalize, write_atomic};
 use crate::iteration::Method;
 use crate::provenance::{EXPERIMENT_RECORD, ExperimentRecord, Identity, changed_keys};
-use crate::report::{ReportOptions, find_runs, write_report};
+use crate::report::{ReportOptions, ZmapScale, find_runs, write_report};
 use crate::runs::{run_name, valid_variant_name};
 use crate::train::Run;
 use crate::train::checkpoint;
@@ -33,16 +33,55 @@ pub const DEFAULT_BASE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/pap
 pub struct ReportConfig {
     /// Redundant steps counted as "solved" for the steps-to-threshold column.
     pub threshold: f64,
-    /// The task pair of the Z maps (the paper shows (0, 1)).
-    pub pair: (usize, usize),
+    /// The task pairs of the Z maps: `[0, 1]` (what the paper shows for environments 1
+    /// and 2) or a list, `[[0, 1], [1, 2]]` (Fig. 6).
+    pub pair: Pairs,
+    /// The E of the run (its lowest seed) the Z maps show; the smallest E if unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub zmap_rollouts: Option<usize>,
+    /// The Z maps' colours: on the fixed scale [0, 1], auto-scaled per panel as the authors'
+    /// plots are (so they cannot show whether Z passed Z_c), or both.
+    pub zmap_scale: ZmapScale,
 }
 
 impl Default for ReportConfig {
     fn default() -> Self {
         ReportConfig {
             threshold: 5.0,
-            pair: (0, 1),
+            pair: Pairs(vec![(0, 1)]),
+            zmap_rollouts: None,
+            zmap_scale: ZmapScale::Fixed,
         }
+    }
+}
+
+/// Task pairs, written as one `[i, j]` or a list of them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pairs(pub Vec<(usize, usize)>);
+
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum PairsForm {
+    One((usize, usize)),
+    Many(Vec<(usize, usize)>),
+}
+
+impl Serialize for Pairs {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self.0.as_slice() {
+            [one] => PairsForm::One(*one),
+            many => PairsForm::Many(many.to_vec()),
+        }
+        .serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Pairs {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        Ok(Pairs(match PairsForm::deserialize(d)? {
+            PairsForm::One(p) => vec![p],
+            PairsForm::Many(ps) => ps,
+        }))
     }
 }
 
@@ -180,17 +219,25 @@ impl ExperimentConfig {
                 }
             }
         }
-        let (i, j) = cfg.report.pair;
         if cfg.methods.contains(&Method::Z) {
-            field(
-                "report.pair",
-                i < j && j < map.n_tasks(),
-                &format!(
-                    "two tasks i < j of map {} (0..{}) for the Z maps, got [{i}, {j}]",
-                    map.name,
-                    map.n_tasks()
-                ),
-            )?;
+            for &(i, j) in &cfg.report.pair.0 {
+                field(
+                    "report.pair",
+                    i < j && j < map.n_tasks(),
+                    &format!(
+                        "two tasks i < j of map {} (0..{}) for the Z maps, got [{i}, {j}]",
+                        map.name,
+                        map.n_tasks()
+                    ),
+                )?;
+            }
+            if let Some(e) = cfg.report.zmap_rollouts {
+                field(
+                    "report.zmap_rollouts",
+                    cfg.rollouts.contains(&e),
+                    &format!("one of the grid's rollouts {:?}, got {e}", cfg.rollouts),
+                )?;
+            }
         }
         Ok(cfg)
     }
@@ -713,7 +760,9 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
     };
     let opts = ReportOptions {
         threshold: report_cfg.threshold,
-        pair: report_cfg.pair,
+        pairs: report_cfg.pair.0,
+        zmap_rollouts: report_cfg.zmap_rollouts,
+        zmap_scale: report_cfg.zmap_scale,
         title,
         config_text,
         warnings: found.warnings.clone(),

@@ -7,8 +7,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::Groups;
-use super::stats::{bootstrap, mean, moving_average};
-use crate::env::{Map, Oracle};
+use super::stats::{bootstrap, mean, moving_average, spearman};
+use crate::env::{DistanceField, Map, Oracle};
 use crate::error::{Error, Result, read_text};
 use crate::iteration::Method;
 use crate::plot::{Colorbar, Figure, GridPanel, PALETTE, heat, save_figure, save_grids};
@@ -270,8 +270,8 @@ impl ZMaps {
         Ok(ZMaps { z })
     }
 
-    /// Heat maps of Z(share|s) for one pair at up to 6 recorded iterations.
-    pub fn draw(&self, map: &Map, pair: (usize, usize), stem: &Path, title: &str) -> Result<()> {
+    /// Heat maps of Z(share|s) for one pair at up to 6 recorded iterations, on `scale`.
+    pub fn draw(&self, map: &Map, pair: (usize, usize), scale: Scale, stem: &Path, title: &str) -> Result<()> {
         let Some(by_it) = self.z.get(&pair) else {
             return Err(Error::invalid(
                 stem.display().to_string(),
@@ -286,14 +286,26 @@ impl ZMaps {
         };
         let panels: Vec<GridPanel> = pick
             .iter()
-            .map(|it| GridPanel {
-                title: format!("iteration {it}"),
-                colors: by_it[it].iter().map(|&v| heat(v, 0.0, 1.0)).collect(),
-                labels: vec![
-                    (map.goals[pair.0], pair.0.to_string()),
-                    (map.goals[pair.1], pair.1.to_string()),
-                ],
-                arrows: None,
+            .map(|it| {
+                let z = &by_it[it];
+                let (lo, hi) = match scale {
+                    Scale::Fixed => (0.0, 1.0),
+                    Scale::Auto => z.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
+                        (lo.min(v), hi.max(v))
+                    }),
+                };
+                GridPanel {
+                    title: match scale {
+                        Scale::Fixed => format!("iteration {it}"),
+                        Scale::Auto => format!("iteration {it} ({lo:.2e} to {hi:.2e})"),
+                    },
+                    colors: z.iter().map(|&v| heat(v, lo, hi)).collect(),
+                    labels: vec![
+                        (map.goals[pair.0], pair.0.to_string()),
+                        (map.goals[pair.1], pair.1.to_string()),
+                    ],
+                    arrows: None,
+                }
             })
             .collect();
         let bar = Colorbar {
@@ -301,8 +313,62 @@ impl ZMaps {
             max: 1.0,
             label: "Z(share | s)".into(),
         };
-        save_grids(stem, map, title, &panels, 3, Some(&bar))
+        // Auto-scaled panels each have their range in their title, and no common bar.
+        let bar = (scale == Scale::Fixed).then_some(&bar);
+        save_grids(stem, map, title, &panels, 3, bar)
     }
+}
+
+/// A Z map's colour scale: [0, 1], or each panel from its own minimum to its maximum (as
+/// the authors' plots).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    Fixed,
+    Auto,
+}
+
+/// How much two tasks want the same moves at each free cell: |A_i ∩ A_j| / |A_i ∪ A_j| of
+/// their sets of optimal actions (None where the union is empty: a goal cell).
+fn action_overlap(map: &Map, fields: &[DistanceField], (i, j): (usize, usize)) -> Vec<Option<f64>> {
+    (0..map.cells.len())
+        .map(|c| {
+            let (a, b) = (fields[i].optimal_actions(map, c), fields[j].optimal_actions(map, c));
+            let union = (a | b).count_ones();
+            (union > 0).then(|| (a & b).count_ones() as f64 / union as f64)
+        })
+        .collect()
+}
+
+/// `z_overlap.csv`: per pair, E and recorded iteration, Spearman's correlation over free
+/// cells between each run's Z(share|s) and the tasks' optimal-action overlap, mean over runs
+/// with a 95% bootstrap interval (runs whose Z or overlap is constant have none).
+pub fn overlap_csv(runs: &[(usize, &ZMaps)], map: &Map, fields: &[DistanceField]) -> String {
+    let mut per: BTreeMap<((usize, usize), usize, usize), Vec<f64>> = BTreeMap::new();
+    for &(e, z) in runs {
+        for (&pair, by_it) in &z.z {
+            let overlap = action_overlap(map, fields, pair);
+            for (&it, values) in by_it {
+                let (zs, os): (Vec<f64>, Vec<f64>) = values
+                    .iter()
+                    .zip(&overlap)
+                    .filter_map(|(&v, o)| Some((v as f64, (*o)?)))
+                    .unzip();
+                per.entry((pair, e, it)).or_default().push(spearman(&zs, &os));
+            }
+        }
+    }
+    let mut s = String::from("task_i,task_j,rollouts,iteration,runs,spearman,spearman_lo,spearman_hi\n");
+    for (((i, j), e, it), rs) in per {
+        let f = finite(&rs);
+        let est = if f.is_empty() {
+            ",,".to_string()
+        } else {
+            let b = bootstrap(&f, (it * 1000 + i * 31 + j) as u64 + 7);
+            format!("{},{},{}", b.mean, b.lo, b.hi)
+        };
+        s.push_str(&format!("{i},{j},{e},{it},{},{est}\n", f.len()));
+    }
+    s
 }
 
 /// Precision and recall of Z's decisions (Z(share|s) > 0.5) against the oracle.

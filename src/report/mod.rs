@@ -551,13 +551,26 @@ fn summary_md(rows: &[SummaryRow], threshold: f64) -> String {
     s
 }
 
+/// How the Z maps are coloured: on [0, 1], auto-scaled per panel, or both.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ZmapScale {
+    Fixed,
+    Auto,
+    Both,
+}
+
 /// What a report needs to know beyond the runs.
 #[derive(Clone, Debug)]
 pub struct ReportOptions {
     /// Redundant-steps level for "steps to threshold".
     pub threshold: f64,
-    /// The task pair of the Z maps.
-    pub pair: (usize, usize),
+    /// The task pairs of the Z maps.
+    pub pairs: Vec<(usize, usize)>,
+    /// The E of the run the Z maps show (the smallest if None).
+    pub zmap_rollouts: Option<usize>,
+    /// Fixed, auto-scaled or both.
+    pub zmap_scale: ZmapScale,
     /// A title (the experiment's name).
     pub title: String,
     /// Text of the experiment config, quoted in report.md.
@@ -673,30 +686,58 @@ fn z_sections(
         .copied()
         .filter(|r| r.config.method == Method::Z && r.dir.join("zmaps.csv").is_file())
         .collect();
-    let Some(first) = z_runs.iter().min_by_key(|r| (r.config.rollouts, r.config.seed)) else {
+    let shown = z_runs
+        .iter()
+        .filter(|r| opts.zmap_rollouts.is_none_or(|e| r.config.rollouts == e))
+        .min_by_key(|r| (r.config.rollouts, r.config.seed));
+    let Some(first) = shown else {
         return Ok(());
     };
-    let (i, j) = opts.pair;
-    if i >= map.n_tasks() || j >= map.n_tasks() || i >= j {
-        return Err(Error::invalid(
-            "report pair",
-            format!("expected two tasks i < j of 0..{}, got ({i}, {j})", map.n_tasks()),
-        ));
-    }
     let (sfx, of) = (
         suffix(variant),
         variant.as_ref().map_or(String::new(), |v| format!(", variant {v}")),
     );
     let zmaps = figures::ZMaps::load(&first.dir.join("zmaps.csv"), map)?;
-    let name = format!("zmap_{i}_{j}{sfx}");
-    zmaps.draw(
-        map,
-        (i, j),
-        &out.join(&name),
-        &format!("Z(share | s), tasks {i} & {j}: {}", first.dir.display()),
-    )?;
-    files.push(format!("{name}.png"));
-    writeln!(md, "## Sharing confidence (paper Figs. 4-6){of}\n\nRaw Z_{i}{j}(share | s) on every free cell of one run (E = {}, seed {}) at several iterations (no Z_c, no blur).\n\n![Z map]({name}.png)\n", first.config.rollouts, first.config.seed).unwrap();
+    let run_name = first.dir.file_name().unwrap_or_default().to_string_lossy();
+    writeln!(md, "## Sharing confidence (paper Figs. 4-6){of}\n\nRaw Z_ij(share | s) on every free cell of one run (`{run_name}`: E = {}, seed {}) at several iterations (no Z_c, no blur).", first.config.rollouts, first.config.seed).unwrap();
+    let scales: &[(figures::Scale, &str, &str)] = match opts.zmap_scale {
+        ZmapScale::Fixed => &[(figures::Scale::Fixed, "", "on the fixed scale [0, 1]")],
+        ZmapScale::Auto => &[(
+            figures::Scale::Auto,
+            "_auto",
+            "each panel auto-scaled to its own range, as the authors drew them",
+        )],
+        ZmapScale::Both => &[
+            (figures::Scale::Fixed, "", "on the fixed scale [0, 1]"),
+            (
+                figures::Scale::Auto,
+                "_auto",
+                "each panel auto-scaled to its own range, as the authors drew them (so they cannot show whether Z passed Z_c)",
+            ),
+        ],
+    };
+    for &(i, j) in &opts.pairs {
+        if i >= map.n_tasks() || j >= map.n_tasks() || i >= j {
+            return Err(Error::invalid(
+                "report pair",
+                format!("expected two tasks i < j of 0..{}, got ({i}, {j})", map.n_tasks()),
+            ));
+        }
+        for &(scale, tag, how) in scales {
+            stop_point("the report")?;
+            let name = format!("zmap_{i}_{j}{tag}{sfx}");
+            zmaps.draw(
+                map,
+                (i, j),
+                scale,
+                &out.join(&name),
+                &format!("Z(share | s), tasks {i} & {j}: {run_name}"),
+            )?;
+            files.push(format!("{name}.png"));
+            writeln!(md, "\nTasks {i} and {j}, {how}:\n\n![Z map {i} {j}]({name}.png)").unwrap();
+        }
+    }
+    writeln!(md).unwrap();
     let fields = distance_fields(map);
     let oracle = Oracle::new(map, &fields, OracleSource::Auto).expect("auto oracle exists");
     let all: Vec<figures::ZMaps> = z_runs
@@ -713,11 +754,17 @@ fn z_sections(
         figures::agreement_csv(&labelled, map, &oracle).as_bytes(),
     )?;
     files.extend([format!("{name}.png"), format!("{name}.csv")]);
+    let name = format!("z_overlap{sfx}");
+    write_atomic(
+        &out.join(format!("{name}.csv")),
+        figures::overlap_csv(&labelled, map, &fields).as_bytes(),
+    )?;
+    files.push(format!("{name}.csv"));
     let source = if map.regions.is_some() {
         "the map's regions"
     } else {
         "the computed oracle (no regions on this map)"
     };
-    writeln!(md, "## Z against the oracle{of}\n\nPrecision and recall of Z's share decisions (Z(share | s) > 0.5) against {source}, per task pair, mean over seeds, by E; the numbers with 95% intervals, and the fraction of cells the oracle shares, are in `{name}.csv`.\n\n![agreement]({name}.png)\n").unwrap();
+    writeln!(md, "## Z against the oracle{of}\n\nPrecision and recall of Z's share decisions (Z(share | s) > 0.5) against {source}, per task pair, mean over seeds, by E; the numbers with 95% intervals, and the fraction of cells the oracle shares, are in `z_agreement{sfx}.csv`.\n\n![agreement](z_agreement{sfx}.png)\n\nHow Z follows what the tasks want: per pair, E and recorded iteration, the rank (Spearman) correlation over free cells between Z(share | s) and the overlap of the two tasks' sets of optimal actions (|A_i ∩ A_j| / |A_i ∪ A_j|; 1 where they want the same moves, 0 where none is shared), mean over seeds with its 95% interval, in `{name}.csv`.\n").unwrap();
     Ok(())
 }

@@ -432,7 +432,10 @@ fn profiles_apply_before_train_and_variants_and_refuse_grid_keys() {
     assert_eq!(train.starts, sef::config::Starts::Table);
     // The same profile as `sef train --config` gives the same config, flags aside.
     let direct = sef::TrainConfig::load(&repo("configs/profiles/authors-code.toml")).unwrap();
-    assert_eq!((direct.hidden, direct.variant, direct.starts), (train.hidden, train.variant, train.starts));
+    assert_eq!(
+        (direct.hidden, direct.variant, direct.starts),
+        (train.hidden, train.variant, train.starts)
+    );
     // Inside a variant: its profile, then its own keys, after [train].
     let text = r#"
 name = "p"
@@ -455,7 +458,11 @@ lr_z = 0.01
         .map(|c| (c.variant.clone(), cfg.train_config(c, "p").unwrap()))
         .collect();
     let code = &by_variant.iter().find(|(v, _)| v.as_deref() == Some("code")).unwrap().1;
-    let paper = &by_variant.iter().find(|(v, _)| v.as_deref() == Some("paper")).unwrap().1;
+    let paper = &by_variant
+        .iter()
+        .find(|(v, _)| v.as_deref() == Some("paper"))
+        .unwrap()
+        .1;
     assert_eq!((code.hidden.clone(), code.lr_z, code.z_c), (vec![256], 0.01, 0.3));
     assert_eq!((paper.hidden.clone(), paper.z_c), (vec![256, 256], 0.2));
     // A profile may not set what the grid sets.
@@ -465,6 +472,76 @@ lr_z = 0.01
         "name = \"b\"\nmap = {:?}\nprofile = \"bad.toml\"\nmethods = [\"z\"]\nrollouts = [2]\nseeds = [1]\niterations = 2\n",
         repo("configs/maps/map1.toml")
     );
-    let err = ExperimentConfig::parse(&text, "b.toml", dir.path()).unwrap_err().to_string();
-    assert!(err.contains("bad.toml.seed") && err.contains("set by the experiment's grid"), "{err}");
+    let err = ExperimentConfig::parse(&text, "b.toml", dir.path())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("bad.toml.seed") && err.contains("set by the experiment's grid"),
+        "{err}"
+    );
+}
+
+#[test]
+fn spearman_ranks_with_ties() {
+    use sef::report::stats::spearman;
+    assert!((spearman(&[1.0, 2.0, 3.0, 4.0], &[10.0, 20.0, 30.0, 40.0]) - 1.0).abs() < 1e-12);
+    assert!((spearman(&[1.0, 2.0, 3.0, 4.0], &[4.0, 3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+    // Monotone but not linear is still 1; ties take their mean rank: x ranks 1, 2.5, 2.5, 4
+    // against y ranks 1..4 gives 0.9486832980505138 (= 3 / sqrt(10)).
+    assert!((spearman(&[1.0, 8.0, 27.0, 64.0], &[1.0, 2.0, 3.0, 4.0]) - 1.0).abs() < 1e-12);
+    assert!((spearman(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 3.0, 4.0]) - 3.0 / 10f64.sqrt()).abs() < 1e-12);
+    assert!(spearman(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]).is_nan());
+}
+
+#[test]
+fn z_maps_for_several_pairs_at_a_chosen_e_on_both_scales() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = r#"
+name = "zm"
+map = "maps/map2.toml"
+methods = ["z"]
+rollouts = [2, 3]
+seeds = [1, 2]
+iterations = 4
+[train]
+hidden = [16]
+zmap_every = 2
+[report]
+pair = [[0, 1], [1, 2]]
+zmap_rollouts = 3
+zmap_scale = "both"
+"#;
+    let cfg = ExperimentConfig::parse(text, "zm.toml", &repo("configs")).unwrap();
+    assert_eq!(cfg.report.pair.0, vec![(0, 1), (1, 2)]);
+    experiment::run(&cfg, dir.path(), 2, Shard::ALL, false).unwrap();
+    let files = experiment::report(&[dir.path().to_path_buf()], dir.path())
+        .unwrap()
+        .files;
+    for f in [
+        "zmap_0_1.png",
+        "zmap_0_1_auto.png",
+        "zmap_1_2.png",
+        "zmap_1_2_auto.png",
+        "z_overlap.csv",
+    ] {
+        assert!(
+            files.contains(&f.to_string()) && dir.path().join(f).is_file(),
+            "{f}: {files:?}"
+        );
+    }
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(md.contains("`z-e3-s1`: E = 3, seed 1"), "{md}");
+    // One row per pair (6 of 4 tasks), E and recorded iteration (1, 2, 4), both seeds.
+    let overlap = std::fs::read_to_string(dir.path().join("z_overlap.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = overlap.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6 * 2 * 3, "{overlap}");
+    for r in &rows {
+        let rho: f64 = r[5].parse().unwrap();
+        assert!((-1.0..=1.0).contains(&rho) && r[4] == "2", "{overlap}");
+    }
+    // A single pair still reads and writes as `pair = [i, j]`.
+    let one =
+        ExperimentConfig::parse(&text.replace("[[0, 1], [1, 2]]", "[1, 3]"), "zm.toml", &repo("configs")).unwrap();
+    assert_eq!(one.report.pair.0, vec![(1, 3)]);
+    assert!(toml::to_string(&one).unwrap().contains("pair = [1, 3]"));
 }
