@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::TrainConfig;
 use crate::env::{Map, distance_fields};
 use crate::error::{Error, Result, read_input, read_text};
-use crate::files::{create_dir, lock_file, lock_folder, normalize, write_atomic};
+use crate::files::{create_dir, lock_file, lock_folder, normalize, relative_to, write_atomic};
 use crate::iteration::Method;
 use crate::provenance::{EXPERIMENT_RECORD, ExperimentRecord, Identity, changed_keys};
 use crate::report::{ReportOptions, ZmapScale, find_runs, write_report};
@@ -455,9 +455,15 @@ pub fn record(cfg: &ExperimentConfig) -> Result<ExperimentRecord> {
 /// Several processes may bind at once (shards of one array): the check and the write are one
 /// step under a lock, so the first writer wins and the others check against it.
 pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
+    if out.join("config.toml").is_file() || out.join("meta.json").is_file() {
+        return Err(Error::invalid(
+            out.display().to_string(),
+            "holds a run (or a checkpoint), not an experiment; an experiment writes into a folder of its own: choose another --out",
+        ));
+    }
     create_dir(out)?;
     let new = record(cfg)?;
-    let _lock = lock_file(&out.join(".sef.cells.lock"))?;
+    let _lock = lock_file(&out.join(CELLS_LOCK))?;
     let old = match ExperimentRecord::load(out)? {
         Some(old) => Some(old),
         None => legacy_record(out, &new)?,
@@ -465,7 +471,7 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     let exp_path = out.join("experiment.toml");
     let folder = out.display();
     let Some(mut merged) = old else {
-        write_atomic(&exp_path, toml::to_string(cfg).expect("configs serialize").as_bytes())?;
+        write_atomic(&exp_path, held_text(cfg, out).as_bytes())?;
         return write_atomic(&out.join(EXPERIMENT_RECORD), new.to_toml().as_bytes());
     };
     let refuse = |what: String| {
@@ -489,6 +495,21 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
             new.map_hash,
             variants(new.variants)
         )));
+    }
+    // The settings every cell of a variant shares, whether or not the cells overlap: new
+    // cells with other settings would make the folder hold a mix.
+    for (variant, settings) in &new.settings {
+        if let Some(held) = merged.settings.get(variant).filter(|held| *held != settings) {
+            let of = if variant.is_empty() {
+                String::new()
+            } else {
+                format!(" of variant {variant}")
+            };
+            return Err(refuse(format!(
+                "holds runs{of} with other settings: {}",
+                changed_keys(held, settings).join(", ")
+            )));
+        }
     }
     // Each distinct change once, with the cells it touches.
     let mut changes: BTreeMap<Vec<String>, Vec<String>> = BTreeMap::new();
@@ -549,15 +570,61 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The lock file under which an experiment folder's records are read and written.
+const CELLS_LOCK: &str = ".sef.cells.lock";
+
+/// `cfg` as the folder `out` records it (`experiment.toml`): its map and profile relative
+/// to `out`, as an experiment file's paths are read, so `sef experiment OUT/experiment.toml`
+/// reruns it from any working folder.
+fn held_text(cfg: &ExperimentConfig, out: &Path) -> String {
+    let mut held = cfg.clone();
+    held.map = relative_to(&cfg.map, out);
+    held.profile = cfg.profile.as_ref().map(|p| relative_to(p, out));
+    for table in held.variants.values_mut() {
+        if let Some(v) = table.get_mut(PROFILE) {
+            *v = relative_to(Path::new(v.as_str().unwrap_or_default()), out)
+                .display()
+                .to_string()
+                .into();
+        }
+    }
+    toml::to_string(&held).expect("configs serialize")
+}
+
+/// Moves experiment folder `out` aside (`--force`) unless another process works in it: its
+/// records' lock and every cell's are taken first, and held while it moves.
+pub fn move_aside(out: &Path) -> Result<PathBuf> {
+    let _records = lock_file(&out.join(CELLS_LOCK))?;
+    let mut cells = Vec::new();
+    for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))?.flatten() {
+        if entry.path().join(".sef.lock").is_file() {
+            cells.push(lock_folder(&entry.path())?);
+        }
+    }
+    crate::files::move_aside(out)
+}
+
 /// The experiment config a folder holds (`experiment.toml`), if any, as written.
 fn read_held(path: &Path) -> Result<Option<ExperimentConfig>> {
     if !path.is_file() {
         return Ok(None);
     }
     let text = read_text(path)?;
-    toml::from_str(&text)
-        .map(Some)
-        .map_err(|e| Error::toml(&path.display().to_string(), "bad experiment record", &text, &e))
+    let mut held: ExperimentConfig = toml::from_str(&text)
+        .map_err(|e| Error::toml(&path.display().to_string(), "bad experiment record", &text, &e))?;
+    // Its paths are relative to its folder; compared with a fresh config's, from here.
+    let base = path.parent().unwrap_or(Path::new("."));
+    held.map = normalize(&base.join(&held.map));
+    held.profile = held.profile.map(|p| normalize(&base.join(p)));
+    for table in held.variants.values_mut() {
+        if let Some(v) = table.get_mut(PROFILE) {
+            *v = normalize(&base.join(v.as_str().unwrap_or_default()))
+                .display()
+                .to_string()
+                .into();
+        }
+    }
+    Ok(Some(held))
 }
 
 /// `held`'s grid with `new`'s values added (in `held`'s order, then `new`'s), and `new`'s
@@ -743,7 +810,7 @@ pub struct Report {
 
 /// The report of an experiment folder (and any more folders, e.g. other shards').
 pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
-    let found = find_runs(dirs)?;
+    let mut found = find_runs(dirs)?;
     let exp = dirs.iter().map(|d| d.join("experiment.toml")).find(|p| p.is_file());
     let (title, config_text, report_cfg) = match &exp {
         Some(p) => {
@@ -758,6 +825,13 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
             ReportConfig::default(),
         ),
     };
+    let mut settings_text = None;
+    for d in dirs {
+        if let Some(record) = ExperimentRecord::load(d)? {
+            found.warnings.extend(held_disagrees(d, &record));
+            settings_text.get_or_insert_with(|| toml::to_string(&record.settings).expect("records serialize"));
+        }
+    }
     let opts = ReportOptions {
         threshold: report_cfg.threshold,
         pairs: report_cfg.pair.0,
@@ -765,10 +839,61 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
         zmap_scale: report_cfg.zmap_scale,
         title,
         config_text,
+        settings_text,
         warnings: found.warnings.clone(),
     };
     Ok(Report {
         files: write_report(&found.runs, out, &opts)?,
         warnings: found.warnings,
     })
+}
+
+/// Where folder `dir`'s `experiment.toml` does not describe what its record says the runs
+/// are (edited by hand): its name, iterations, grid or any variant's resolved settings.
+fn held_disagrees(dir: &Path, record: &ExperimentRecord) -> Vec<String> {
+    let path = dir.join("experiment.toml");
+    let held = match read_held(&path) {
+        Ok(Some(held)) => held,
+        Ok(None) => return Vec::new(),
+        Err(e) => return vec![format!("{e}")],
+    };
+    let mut differ = Vec::new();
+    if held.name != record.name {
+        differ.push(format!("name: {} -> {}", record.name, held.name));
+    }
+    if held.iterations != record.iterations {
+        differ.push(format!("iterations: {} -> {}", record.iterations, held.iterations));
+    }
+    let grid: Vec<String> = held.cells().iter().map(Cell::name).collect();
+    if grid != record.grid {
+        differ.push("the grid".to_string());
+    }
+    for variant in held.variant_names() {
+        let key = variant.clone().unwrap_or_default();
+        let Some(recorded) = record.settings.get(&key) else {
+            continue;
+        };
+        let cell = Cell {
+            variant,
+            ..held.cells()[0].clone()
+        };
+        let Ok(config) = held.train_config(&cell, &path.display().to_string()) else {
+            differ.push(format!("the settings of variant `{key}` (they no longer resolve)"));
+            continue;
+        };
+        let table_hash = recorded.get("start_table").and_then(|v| v.as_str());
+        let mut settings = Identity::with_table_hash(&config, &record.map_hash, table_hash).settings;
+        for k in crate::provenance::CELL_KEYS {
+            settings.remove(k);
+        }
+        differ.extend(changed_keys(recorded, &settings));
+    }
+    if differ.is_empty() {
+        return Vec::new();
+    }
+    vec![format!(
+        "{} does not describe the runs its cells.toml records ({}): edited by hand? report.md quotes both; the runs' settings are those of cells.toml",
+        path.display(),
+        differ.join(", ")
+    )]
 }

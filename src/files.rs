@@ -35,6 +35,45 @@ pub fn normalize(path: &Path) -> PathBuf {
     out
 }
 
+/// `path` as seen from folder `base`: relative (with `..` where needed) when both are on
+/// one root, else absolute. Both are taken from the working directory when relative.
+pub fn relative_to(path: &Path, base: &Path) -> PathBuf {
+    use std::path::Component;
+    let absolute = |p: &Path| {
+        let p = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            std::env::current_dir().unwrap_or_default().join(p)
+        };
+        // Lexically, like `normalize`, but never relative to the working directory.
+        let mut out = PathBuf::new();
+        for c in p.components() {
+            match c {
+                Component::CurDir => {}
+                Component::ParentDir => {
+                    out.pop();
+                }
+                c => out.push(c),
+            }
+        }
+        out
+    };
+    let (path, base) = (absolute(path), absolute(base));
+    let (p, b): (Vec<Component>, Vec<Component>) = (path.components().collect(), base.components().collect());
+    if p.first() != b.first() {
+        return path;
+    }
+    let common = p.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &p[common..] {
+        out.push(c);
+    }
+    out
+}
+
 /// Temporary files and folders being written now, so that a second Ctrl-C, which ends the
 /// process at once, can remove them ([`remove_in_flight`]): nothing half-written stays.
 static IN_FLIGHT: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
@@ -97,12 +136,16 @@ pub fn lock_file(path: &Path) -> Result<fs::File> {
     Ok(file)
 }
 
-/// Removes every temporary file or folder this process is writing: for an exit that cannot
-/// wait for the writes to finish (a second Ctrl-C). The real files stay as they were.
-pub fn remove_in_flight() {
-    for p in lock_in_flight().iter() {
+/// Removes every temporary file or folder this process is writing, and ends the process
+/// with `status` while no thread can start another: for an exit that cannot wait for the
+/// writes to finish (a second Ctrl-C). The real files stay as they were.
+pub fn exit_removing_in_flight(status: i32) -> ! {
+    // Held to the end: a writer that would make a new temporary waits for it, forever.
+    let in_flight = lock_in_flight();
+    for p in in_flight.iter() {
         let _ = fs::remove_dir_all(p).or_else(|_| fs::remove_file(p));
     }
+    std::process::exit(status)
 }
 
 /// A short stable fingerprint of `bytes` (64-bit FNV-1a, hex): map identities and the

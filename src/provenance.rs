@@ -280,7 +280,16 @@ fn legacy_record(dir: &Path, config: &TrainConfig) -> Result<RunRecord> {
         }
         map
     } else {
-        Map::load(&config.map)?
+        Map::load(&config.map).map_err(|e| {
+            Error::invalid(
+                dir.display().to_string(),
+                format!(
+                    "a run from before run.toml, whose map is read from the path its config.toml names, {} (from the working folder, {}): {e}; report it from the folder it was trained in",
+                    config.map.display(),
+                    std::env::current_dir().unwrap_or_default().display()
+                ),
+            )
+        })?
     };
     let starts = dir.join("checkpoint").join("starts.txt");
     let table = if starts.is_file() {
@@ -289,5 +298,26 @@ fn legacy_record(dir: &Path, config: &TrainConfig) -> Result<RunRecord> {
         config.start_table(&map)?.map(|t| t.text)
     };
     let identity = Identity::of(config, &map.hash(), table.as_deref());
+    // A checkpoint knows the config the run trained with: config.toml must agree.
+    let meta = dir.join("checkpoint").join("meta.json");
+    let trained = std::fs::read_to_string(&meta)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|m| serde_json::from_value::<TrainConfig>(m.get("config")?.clone()).ok());
+    if let Some(trained) = trained {
+        let changed = changed_keys(
+            &Identity::of(&trained, &map.hash(), table.as_deref()).settings,
+            &identity.settings,
+        );
+        if !changed.is_empty() {
+            return Err(Error::invalid(
+                dir.join("config.toml").display().to_string(),
+                format!(
+                    "does not describe the run its checkpoint holds: {}; edited after the run trained? restore it",
+                    changed.join(", ")
+                ),
+            ));
+        }
+    }
     Ok(RunRecord::new(&identity, &map, table.as_deref(), config))
 }

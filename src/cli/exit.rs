@@ -30,8 +30,7 @@ const BROKEN_PIPE: u8 = 141;
 pub fn on_signals(graceful: bool) {
     let handler = move || {
         if !graceful || sef::train::STOP.swap(true, Ordering::Relaxed) {
-            sef::files::remove_in_flight();
-            std::process::exit(INTERRUPTED.into());
+            sef::files::exit_removing_in_flight(INTERRUPTED.into());
         }
         warn!("stopping after the current step; Ctrl-C again to quit at once");
     };

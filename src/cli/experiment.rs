@@ -55,7 +55,7 @@ pub fn run(args: Args) -> sef::Result<()> {
     let start = std::time::Instant::now();
     let progress = !args.quiet && std::io::stderr().is_terminal();
     if args.force && out.exists() {
-        let aside = sef::files::move_aside(&out)?;
+        let aside = sef::experiment::move_aside(&out)?;
         warn!("moved {} aside to {}", out.display(), aside.display());
     }
     let ran = sef::experiment::run(&cfg, &out, jobs, shard, progress)?;

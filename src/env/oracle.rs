@@ -12,8 +12,13 @@ pub enum OracleSource {
     Auto,
     /// The map's `regions` and `[sharing]` (the paper's oracle).
     Regions,
-    /// Computed: i and j share s when their sets of optimal actions at s intersect.
+    /// Computed: i and j share s when their sets of optimal actions at s intersect (some
+    /// move is optimal for both).
     Computed,
+    /// Computed, stricter: i and j share s when their sets of optimal actions at s are
+    /// equal (the tasks want the same thing there). On an open grid the intersecting rule
+    /// shares on most cells, diagonal pairs included.
+    ComputedEqual,
 }
 
 /// A per-cell, per-pair table of oracle decisions.
@@ -32,8 +37,9 @@ impl Oracle {
         let use_regions = match source {
             OracleSource::Regions => Some(map.regions.as_ref()?),
             OracleSource::Auto => map.regions.as_ref(),
-            OracleSource::Computed => None,
+            OracleSource::Computed | OracleSource::ComputedEqual => None,
         };
+        let equal = source == OracleSource::ComputedEqual;
         let mut table = Vec::with_capacity(map.cells.len() * n * n);
         for cell in 0..map.cells.len() {
             let optimal: Vec<u8> = fields.iter().map(|f| f.optimal_actions(map, cell)).collect();
@@ -41,6 +47,7 @@ impl Oracle {
                 for j in 0..n {
                     table.push(match use_regions {
                         Some(r) => r.shares(cell, i, j),
+                        None if equal => optimal[i] == optimal[j],
                         None => i == j || optimal[i] & optimal[j] != 0,
                     });
                 }

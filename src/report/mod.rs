@@ -6,14 +6,14 @@
 pub mod figures;
 pub mod stats;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::config::TrainConfig;
 use crate::env::{Map, Oracle, OracleSource, distance_fields};
 use crate::error::{Error, Result, read_text};
-use crate::files::{create_dir, write_atomic};
+use crate::files::{Staged, create_dir, write_atomic};
 use crate::iteration::Method;
 use crate::plot::PALETTE;
 use crate::provenance::{self, ExperimentRecord, FolderRun, Identity, RunRecord, changed_keys};
@@ -223,10 +223,21 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Found> {
         walk(d, 3, &mut found);
     }
     // One folder reached by two paths (a link, `.` or `..`) is read once.
-    let mut seen = BTreeMap::new();
+    let mut warnings = Vec::new();
+    let mut seen: BTreeMap<PathBuf, PathBuf> = BTreeMap::new();
     for d in found {
         let canonical = std::fs::canonicalize(&d).map_err(|e| Error::io(&d, e))?;
-        seen.entry(canonical).or_insert(d);
+        match seen.get(&canonical) {
+            Some(first) if first != &d => warnings.push(format!(
+                "{} and {} are one folder; read once",
+                first.display(),
+                d.display()
+            )),
+            Some(_) => {}
+            None => {
+                seen.insert(canonical, d);
+            }
+        }
     }
     let mut runs: Vec<RunData> = seen
         .values()
@@ -264,11 +275,21 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Found> {
             ),
         ));
     }
-    let mut warnings = Vec::new();
-    let runs = once_each(runs, &mut warnings)?;
-    same_settings_per_group(&runs)?;
+    // Runs in an experiment folder are checked against its record before anything is
+    // merged, so a cell retrained by hand is named as such.
+    let mut records = Vec::new();
     for d in dirs {
-        as_recorded(d, &runs, &mut warnings)?;
+        if let Some(record) = ExperimentRecord::load(d)? {
+            let root = std::fs::canonicalize(d).map_err(|e| Error::io(d, e))?;
+            records.push((d.clone(), root, record));
+        }
+    }
+    let recorded = as_recorded(&runs, &records, &mut warnings)?;
+    let runs = once_each(runs, &recorded, &mut warnings)?;
+    same_settings_per_group(&runs)?;
+    cut_to_shortest(&runs, &mut warnings);
+    for (dir, _, record) in &records {
+        missing_cells(dir, record, &runs, &mut warnings);
     }
     Ok(Found { runs, warnings })
 }
@@ -280,41 +301,32 @@ fn cell_key(r: &RunData) -> CellKey {
     (r.config.method, r.config.rollouts, r.variant.clone(), r.config.seed)
 }
 
-/// Keeps one run per cell. Two folders of one identity whose curves agree (one is a copy of
-/// the other, or of an earlier stage of it) count once, the longer kept, with a warning;
-/// anything else in one cell is refused, naming both folders.
-fn once_each(runs: Vec<RunData>, warnings: &mut Vec<String>) -> Result<Vec<RunData>> {
-    let mut kept: BTreeMap<CellKey, RunData> = BTreeMap::new();
+/// Keeps each run once. Folders of one identity whose curves agree (copies, whatever their
+/// folders are called, or a copy of an earlier stage) count once, with a warning: the
+/// longer, else the one an experiment records (its folder name gives its variant), else the
+/// first. Two different runs in one cell are refused, naming both folders; so is one
+/// identity with curves that disagree.
+fn once_each(runs: Vec<RunData>, recorded: &BTreeSet<PathBuf>, warnings: &mut Vec<String>) -> Result<Vec<RunData>> {
+    let rank = |r: &RunData| {
+        let in_record = std::fs::canonicalize(&r.dir).is_ok_and(|c| recorded.contains(&c));
+        (r.env_steps.len(), in_record)
+    };
+    let mut by_id: BTreeMap<String, RunData> = BTreeMap::new();
     for r in runs {
-        let key = cell_key(&r);
-        let Some(other) = kept.get(&key) else {
-            kept.insert(key, r);
+        let Some(other) = by_id.get(&r.identity.id) else {
+            by_id.insert(r.identity.id.clone(), r);
             continue;
         };
-        let both = format!("{} and {}", other.dir.display(), r.dir.display());
-        if other.identity.id != r.identity.id {
-            return Err(Error::invalid(
-                both,
-                format!(
-                    "two different runs of {} E = {} seed {}{}: {}; a report counts each cell once: report them apart",
-                    r.config.method,
-                    r.config.rollouts,
-                    r.config.seed,
-                    r.variant.as_ref().map_or(String::new(), |v| format!(" variant {v}")),
-                    changed_keys(&other.identity.settings, &r.identity.settings).join(", ")
-                ),
-            ));
-        }
         let n = other.env_steps.len().min(r.env_steps.len());
         let agree = other.env_steps[..n] == r.env_steps[..n]
             && other.redundant.iter().zip(&r.redundant).all(|(a, b)| a[..n] == b[..n]);
         if !agree {
             return Err(Error::invalid(
-                both,
-                "the same run (one identity) with curves that differ: one of them was not trained by this sef on this machine and backend, or its files were changed; report them apart",
+                format!("{} and {}", other.dir.display(), r.dir.display()),
+                "the same run (one identity) with curves that differ: one of them was not trained by this sef on this machine kind and backend, or its files were changed; report them apart",
             ));
         }
-        let (keep, drop) = if r.env_steps.len() > other.env_steps.len() {
+        let (keep, drop) = if rank(&r) > rank(other) {
             (r, other.clone())
         } else {
             (other.clone(), r)
@@ -325,11 +337,52 @@ fn once_each(runs: Vec<RunData>, warnings: &mut Vec<String>) -> Result<Vec<RunDa
             drop.dir.display(),
             keep.dir.display()
         ));
-        kept.insert(key, keep);
+        by_id.insert(keep.identity.id.clone(), keep);
+    }
+    let mut kept: BTreeMap<CellKey, RunData> = BTreeMap::new();
+    for r in by_id.into_values() {
+        let key = cell_key(&r);
+        if let Some(other) = kept.get(&key) {
+            return Err(Error::invalid(
+                format!("{} and {}", other.dir.display(), r.dir.display()),
+                format!(
+                    "two different runs of {} E = {} seed {}{}: {}; a report counts each cell once: report them apart",
+                    r.config.method,
+                    r.config.rollouts,
+                    r.config.seed,
+                    r.variant.as_ref().map_or(String::new(), |v| format!(" variant {v}")),
+                    changed_keys(&other.identity.settings, &r.identity.settings).join(", ")
+                ),
+            ));
+        }
+        kept.insert(key, r);
     }
     let mut runs: Vec<RunData> = kept.into_values().collect();
     runs.sort_by(|a, b| a.dir.cmp(&b.dir));
     Ok(runs)
+}
+
+/// Warns of every group (method × E × variant) whose runs have different lengths: the
+/// report cuts the group to its shortest run.
+fn cut_to_shortest(runs: &[RunData], warnings: &mut Vec<String>) {
+    let mut lengths: BTreeMap<(Method, usize, Option<String>), Vec<(usize, &Path)>> = BTreeMap::new();
+    for r in runs {
+        let key = (r.config.method, r.config.rollouts, r.variant.clone());
+        lengths.entry(key).or_default().push((r.env_steps.len(), &r.dir));
+    }
+    for ((method, e, variant), mut ls) in lengths {
+        ls.sort();
+        let (short, long) = (ls[0], ls[ls.len() - 1].0);
+        if short.0 < long {
+            let of = variant.map_or(String::new(), |v| format!(" variant {v}"));
+            warnings.push(format!(
+                "runs of {method} E = {e}{of} have {} to {long} iterations: the group is reported over its first {} (the shortest: {})",
+                short.0,
+                short.0,
+                short.1.display()
+            ));
+        }
+    }
 }
 
 /// Refuses a group (method × E × variant) whose runs differ in anything but their seed:
@@ -361,24 +414,30 @@ fn same_settings_per_group(runs: &[RunData]) -> Result<()> {
     Ok(())
 }
 
-/// Checks the runs in experiment folder `dir` against its record (`cells.toml`), if it has
-/// one: a run in a cell's folder must be that cell's run (refused otherwise, naming the
-/// keys), and every cell missing or short of the experiment's iterations is a warning.
-fn as_recorded(dir: &Path, runs: &[RunData], warnings: &mut Vec<String>) -> Result<()> {
-    let Some(record) = ExperimentRecord::load(dir)? else {
-        return Ok(());
-    };
-    let Ok(root) = std::fs::canonicalize(dir) else {
-        return Ok(());
-    };
-    let mut present = BTreeMap::new();
+/// Checks every run in an experiment folder against the folder's record (`cells.toml`): a
+/// run in a cell's folder must be that cell's run (refused otherwise, naming the keys); a
+/// run the record does not name is a warning. Returns the run folders the records name.
+fn as_recorded(
+    runs: &[RunData],
+    records: &[(PathBuf, PathBuf, ExperimentRecord)],
+    warnings: &mut Vec<String>,
+) -> Result<BTreeSet<PathBuf>> {
+    let mut named = BTreeSet::new();
     for r in runs {
         let canonical = std::fs::canonicalize(&r.dir).map_err(|e| Error::io(&r.dir, e))?;
-        if canonical.parent() != Some(root.as_path()) {
-            continue;
-        }
         let name = canonical.file_name().unwrap_or_default().to_string_lossy().into_owned();
-        if let Some(cell) = record.cells.get(&name) {
+        for (dir, root, record) in records {
+            if canonical.parent() != Some(root.as_path()) {
+                continue;
+            }
+            let Some(cell) = record.cells.get(&name) else {
+                warnings.push(format!(
+                    "{} is not a cell of the experiment in {} (its cells.toml does not name it); counted as a run of its own settings",
+                    r.dir.display(),
+                    dir.display()
+                ));
+                continue;
+            };
             if cell.id != r.identity.id {
                 return Err(Error::invalid(
                     r.dir.display().to_string(),
@@ -389,20 +448,31 @@ fn as_recorded(dir: &Path, runs: &[RunData], warnings: &mut Vec<String>) -> Resu
                     ),
                 ));
             }
-            present.insert(name, r.env_steps.len());
+            named.insert(canonical.clone());
         }
     }
-    // The cells the folder's grid names (its experiment.toml: a union of grids may name
-    // cells no run asked for) and those its record holds.
-    let mut expected: Vec<String> = record.cells.keys().chain(&record.grid).cloned().collect();
+    Ok(named)
+}
+
+/// Warns of the cells of experiment folder `dir`'s grid (its record's cells and the grid its
+/// experiment.toml names) that no run of the report holds in full: a cell counts as there
+/// when a run of its identity (in any folder: a copied shard's) has the iterations.
+fn missing_cells(dir: &Path, record: &ExperimentRecord, runs: &[RunData], warnings: &mut Vec<String>) {
+    let longest = |id: &str| {
+        runs.iter()
+            .filter(|r| r.identity.id == id)
+            .map(|r| r.env_steps.len())
+            .max()
+    };
+    let mut expected: Vec<&String> = record.cells.keys().chain(&record.grid).collect();
     expected.sort();
     expected.dedup();
     let missing: Vec<String> = expected
         .iter()
-        .filter(|c| present.get(*c).is_none_or(|&n| n < record.iterations))
-        .map(|c| match present.get(c) {
-            Some(n) => format!("{c} ({n} of {} iterations)", record.iterations),
-            None => format!("{c} (not run)"),
+        .filter_map(|c| match record.cells.get(*c).and_then(|cell| longest(&cell.id)) {
+            Some(n) if n >= record.iterations => None,
+            Some(n) => Some(format!("{c} ({n} of {} iterations)", record.iterations)),
+            None => Some(format!("{c} (not run)")),
         })
         .collect();
     if !missing.is_empty() {
@@ -416,7 +486,6 @@ fn as_recorded(dir: &Path, runs: &[RunData], warnings: &mut Vec<String>) -> Resu
             if missing.len() > shown.len() { ", ..." } else { "" }
         ));
     }
-    Ok(())
 }
 
 /// Runs grouped by (rollouts, method, variant), seeds inside, all cut to their common length.
@@ -575,6 +644,8 @@ pub struct ReportOptions {
     pub title: String,
     /// Text of the experiment config, quoted in report.md.
     pub config_text: Option<String>,
+    /// The resolved settings of the runs (from the experiment's record), quoted too.
+    pub settings_text: Option<String>,
     /// Warnings about the runs ([`Found::warnings`]), listed at the top of report.md.
     pub warnings: Vec<String>,
 }
@@ -590,8 +661,31 @@ pub fn run_map(run: &RunData) -> Result<Map> {
 }
 
 /// Writes the whole report into `out`; returns the files written.
+/// Every file is written into a folder staged inside `out` and moved into place at the end
+/// (each move atomic, all within milliseconds), so a report stopped or killed while it draws
+/// leaves the previous report whole, not a mix of old and new files.
 pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Result<Vec<String>> {
+    if out.join("meta.json").is_file() {
+        return Err(Error::invalid(
+            out.display().to_string(),
+            "is a checkpoint folder, which the run's next save replaces: write the report elsewhere",
+        ));
+    }
     create_dir(out)?;
+    let staged = Staged::beside(&out.join("report"))?;
+    let files = write_report_into(runs, staged.path(), opts)?;
+    for f in &files {
+        let from = staged.path().join(f);
+        std::fs::rename(&from, out.join(f)).map_err(|e| Error::io(&out.join(f), e))?;
+        if f.ends_with(".png") {
+            let svg = Path::new(f).with_extension("svg");
+            std::fs::rename(staged.path().join(&svg), out.join(&svg)).map_err(|e| Error::io(&out.join(&svg), e))?;
+        }
+    }
+    Ok(files)
+}
+
+fn write_report_into(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Result<Vec<String>> {
     let groups = group(runs);
     let rows = summarize(&groups, opts.threshold);
     let mut files = Vec::new();
@@ -649,6 +743,9 @@ pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resul
     }
     if let Some(cfg) = &opts.config_text {
         writeln!(md, "## Configuration\n\n```toml\n{}\n```\n", cfg.trim_end()).unwrap();
+    }
+    if let Some(settings) = &opts.settings_text {
+        writeln!(md, "## The runs' settings (cells.toml)\n\nWhat every run of each variant was trained with, resolved (map and start table by content hash); the cells' own method, E and seed aside.\n\n```toml\n{}\n```\n", settings.trim_end()).unwrap();
     }
     writeln!(
         md,

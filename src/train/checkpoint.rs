@@ -164,7 +164,7 @@ fn is_export(dir: &Path, entries: &[String]) -> bool {
 }
 
 /// Whether the checkpoint in `dir` holds optimizer state (a training checkpoint).
-fn is_training(dir: &Path) -> bool {
+pub fn is_training(dir: &Path) -> bool {
     std::fs::read_to_string(dir.join("meta.json"))
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
@@ -259,8 +259,10 @@ fn write_files(files: impl IntoIterator<Item = Result<File>>, dir: &Path) -> Res
     for file in files {
         let (name, bytes) = file?;
         let path = dir.join(&name);
+        // Not create_dir_all: a staged folder removed under it (a second Ctrl-C) must stay
+        // removed.
         if let Some(folder) = path.parent().filter(|f| !f.is_dir()) {
-            create_dir(folder)?;
+            std::fs::create_dir(folder).map_err(|e| Error::io(folder, e))?;
         }
         write_atomic(&path, &bytes)?;
     }

@@ -194,11 +194,15 @@ pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<(FolderLock, Option
     }
     let d = out.display();
     if !force {
+        let export = checkpoint::resolve(out).is_ok_and(|c| !checkpoint::is_training(&c));
+        let how = if export {
+            "holds a model export, which cannot resume training; choose another --out".to_string()
+        } else {
+            format!("holds a run already; continue it with `sef train --resume {d}`")
+        };
         return Err(Error::invalid(
             d.to_string(),
-            format!(
-                "holds a run already; continue it with `sef train --resume {d}`, or add --force to move it aside and start afresh"
-            ),
+            format!("{how}, or add --force to move it aside and start afresh"),
         ));
     }
     // Renamed with its lock: the fresh run makes and locks a new folder.

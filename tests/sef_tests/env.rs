@@ -407,3 +407,34 @@ fn generated_houses_are_connected_with_their_goals_in_distinct_rooms() {
         assert!(e.contains(expected), "{side}/{tasks}: {e}");
     }
 }
+
+#[test]
+fn the_equal_sets_oracle_shares_where_the_intersecting_one_does_and_less() {
+    use sef::env::{Oracle, OracleSource, distance_fields};
+    let map = shipped("map4_nowall");
+    let fields = distance_fields(&map);
+    let meets = Oracle::new(&map, &fields, OracleSource::Computed).unwrap();
+    let equal = Oracle::new(&map, &fields, OracleSource::ComputedEqual).unwrap();
+    let (mut strictly_less, n) = (0, map.n_tasks());
+    for c in 0..map.cells.len() {
+        for i in 0..n {
+            for j in 0..n {
+                let same = fields[i].optimal_actions(&map, c) == fields[j].optimal_actions(&map, c);
+                assert_eq!(equal.share(c, i, j), same);
+                assert!(!equal.share(c, i, j) || meets.share(c, i, j) || c == map.goals[i] || c == map.goals[j]);
+                strictly_less += (meets.share(c, i, j) && !same) as usize;
+            }
+        }
+    }
+    // The open grid's diagonal pair (goals in opposite corners): the intersecting rule shares
+    // wherever one diagonal move serves both, the equal-sets rule nowhere but on cells where
+    // both want exactly the same moves.
+    assert!(strictly_less > 0);
+    let diagonal = |o: &Oracle| (0..map.cells.len()).filter(|&c| o.share(c, 0, 3)).count();
+    assert!(
+        diagonal(&equal) < diagonal(&meets),
+        "{} {}",
+        diagonal(&equal),
+        diagonal(&meets)
+    );
+}

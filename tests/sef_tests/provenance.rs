@@ -37,7 +37,7 @@ fn an_edited_experiment_is_refused_before_any_work_naming_the_changed_keys() {
     edited.train.insert("lr_policy".into(), 0.05.into());
     let err = run_all(&edited, &out).unwrap_err().to_string();
     assert!(
-        err.contains("lr_policy: 0.005 -> 0.05") && err.contains("(1 runs, e.g. z-e2-s1)"),
+        err.contains("holds runs with other settings: lr_policy: 0.005 -> 0.05"),
         "{err}"
     );
     assert!(err.contains("--out") && err.contains("--force"), "{err}");
@@ -254,12 +254,23 @@ fn a_run_reached_twice_counts_once_and_two_runs_of_one_cell_are_refused() {
     ];
     let report = experiment::report(&dirs, &out).unwrap();
     assert_eq!(seeds_column(&out), ["2"]);
+    // The copy's two runs count once each; the link and `..` are one folder, read once; and
+    // the copy's grid is complete through the original's runs.
+    let count = |what: &str| report.warnings.iter().filter(|w| w.contains(what)).count();
+    assert_eq!(count("counted once"), 2, "{:?}", report.warnings);
+    assert_eq!(count("are one folder; read once"), 4, "{:?}", report.warnings);
+    assert_eq!(count("incomplete"), 0, "{:?}", report.warnings);
+    // A copy in a folder whose name reads as a variant is still the same run: once.
+    let odd = dir.path().join("odd");
+    copy_dir(&exp.join("z-e2-s1"), &odd.join("z-bak-e2-s1"));
+    let report = experiment::report(&[exp.clone(), odd], &out).unwrap();
     assert_eq!(
-        report.warnings.iter().filter(|w| w.contains("counted once")).count(),
+        read(&out.join("summary.csv")).lines().count(),
         2,
         "{:?}",
         report.warnings
     );
+    assert_eq!(seeds_column(&out), ["2"]);
     // Folders moved aside by --force are not runs of the experiment.
     copy_dir(&exp.join("z-e2-s2"), &exp.join("z-e2-s2.old-1"));
     experiment::report(std::slice::from_ref(&exp), &out).unwrap();
@@ -271,11 +282,23 @@ fn a_run_reached_twice_counts_once_and_two_runs_of_one_cell_are_refused() {
     config.lr_policy = 0.05;
     std::fs::remove_dir_all(&cell).unwrap();
     sef::Run::new(config).unwrap().train(&cell, &mut |_, _| {}).unwrap();
+    // The copy is an experiment folder: its record names the cell's run, so the retrained
+    // one is refused as not the cell's.
     let err = experiment::report(&[exp.clone(), copy.clone()], &out)
         .unwrap_err()
         .to_string();
     assert!(
-        err.contains("two different runs") && err.contains("lr_policy: 0.05 -> 0.005") && err.contains("copy/z-e2-s2"),
+        err.contains("is not the run") && err.contains("lr_policy: 0.005 -> 0.05"),
+        "{err}"
+    );
+    // Collected by hand (no record): two different runs of one cell.
+    std::fs::remove_file(copy.join("cells.toml")).unwrap();
+    std::fs::remove_file(copy.join("experiment.toml")).unwrap();
+    let err = experiment::report(&[exp.clone(), copy.clone()], &out)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("two different runs") && err.contains("lr_policy: 0.0") && err.contains("copy/z-e2-s2"),
         "{err}"
     );
     // Alone, the copy averages seed 1 with a seed 2 of other settings: refused as well.
@@ -557,4 +580,105 @@ fn an_interrupted_experiment_starts_none_of_the_queued_cells() {
         .collect();
     assert_eq!(started, ["z-e8-s1"], "{}", output_text(&o));
     assert!(experiment::completed(&out.join("z-e8-s1")) > 0);
+}
+
+#[test]
+fn an_experiment_folder_never_comes_to_hold_a_mix() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    run_all(&small("").unwrap(), &out).unwrap();
+    // New cells (another seed) with another learning rate: refused before any work.
+    let mut edited = ExperimentConfig {
+        seeds: vec![2],
+        ..small("").unwrap()
+    };
+    edited.train.insert("lr_policy".into(), 0.05.into());
+    let err = run_all(&edited, &out).unwrap_err().to_string();
+    assert!(err.contains("lr_policy: 0.005 -> 0.05"), "{err}");
+    assert!(!out.join("z-e2-s2").exists());
+    // The folder's experiment.toml reruns it from anywhere: its map is relative to it.
+    let held = ExperimentConfig::load(&out.join("experiment.toml")).unwrap();
+    assert!(run_all(&held, &out).unwrap().done.is_empty());
+    // An experiment into a run folder is refused.
+    let err = run_all(&small("").unwrap(), &out.join("z-e2-s1"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("holds a run"), "{err}");
+    // --force refuses while another process trains a cell (held here), and leaves it.
+    let held_cell = sef::files::lock_folder(&out.join("z-e2-s1")).unwrap();
+    let err = experiment::move_aside(&out).unwrap_err();
+    assert!(matches!(err, sef::Error::Busy(_)), "{err}");
+    assert!(out.join("cells.toml").is_file());
+    drop(held_cell);
+    let aside = experiment::move_aside(&out).unwrap();
+    assert!(aside.ends_with("exp.old-1") && !out.exists());
+}
+
+#[test]
+fn a_report_says_what_it_cut_what_is_not_the_experiment_and_what_was_edited() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let cfg = ExperimentConfig {
+        seeds: vec![1, 2],
+        iterations: 6,
+        ..small("").unwrap()
+    };
+    run_all(&cfg, &out).unwrap();
+    // A short run of another seed dropped into the folder by hand.
+    let mut stray = sef::TrainConfig::load(&out.join("z-e2-s1/config.toml")).unwrap();
+    (stray.seed, stray.iterations) = (3, 2);
+    sef::Run::new(stray)
+        .unwrap()
+        .train(&out.join("z-e2-s3"), &mut |_, _| {})
+        .unwrap();
+    let report = experiment::report(std::slice::from_ref(&out), &out).unwrap();
+    let has = |what: &str| report.warnings.iter().any(|w| w.contains(what));
+    assert!(has("z-e2-s3 is not a cell of the experiment"), "{:?}", report.warnings);
+    assert!(
+        has("have 2 to 6 iterations: the group is reported over its first 2"),
+        "{:?}",
+        report.warnings
+    );
+    std::fs::remove_dir_all(out.join("z-e2-s3")).unwrap();
+    // An experiment.toml edited by hand no longer describes the runs: said, and report.md
+    // quotes the settings the runs have.
+    let path = out.join("experiment.toml");
+    std::fs::write(&path, read(&path).replace("hidden = [16]", "hidden = [64]")).unwrap();
+    let report = experiment::report(std::slice::from_ref(&out), &out).unwrap();
+    assert!(
+        report
+            .warnings
+            .iter()
+            .any(|w| w.contains("does not describe the runs") && w.contains("hidden: [16] -> [64]")),
+        "{:?}",
+        report.warnings
+    );
+    assert!(read(&out.join("report.md")).contains("## The runs' settings (cells.toml)"));
+    // Never into a checkpoint folder, which the next save replaces.
+    let err = experiment::report(std::slice::from_ref(&out), &out.join("z-e2-s1/checkpoint"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("is a checkpoint folder"), "{err}");
+}
+
+#[test]
+fn a_run_from_before_run_toml_is_checked_against_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    run_all(&small("").unwrap(), &out).unwrap();
+    let run = out.join("z-e2-s1");
+    std::fs::remove_file(run.join("run.toml")).unwrap();
+    // Without run.toml and unedited: read from its files, as before.
+    assert!(sef::report::load_run(&run).is_ok());
+    let config = read(&run.join("config.toml"));
+    std::fs::write(
+        run.join("config.toml"),
+        config.replace("lr_value = 0.005", "lr_value = 0.05"),
+    )
+    .unwrap();
+    let err = sef::report::load_run(&run).unwrap_err().to_string();
+    assert!(
+        err.contains("does not describe the run its checkpoint holds: lr_value: 0.005 -> 0.05"),
+        "{err}"
+    );
 }

@@ -885,6 +885,8 @@ fn ctrl_c_stops_a_report_at_once_leaving_only_complete_files() {
     let o = child.wait_with_output().unwrap();
     assert!(sent.elapsed() < Duration::from_secs(1), "took {:?}", sent.elapsed());
     assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));
+    // The report is staged: nothing of it lands until it is done, and the staging goes.
+    assert!(!out.join("summary.csv").exists() && !out.join("report.md").exists());
     // Whatever was written is whole: no temporaries, every PNG ends with its IEND chunk.
     for e in std::fs::read_dir(&out).into_iter().flatten() {
         let p = e.unwrap().path();
