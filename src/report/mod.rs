@@ -294,6 +294,9 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Found> {
     Ok(Found { runs, warnings })
 }
 
+/// A group of runs averaged together: method, E and variant.
+type GroupKey = (Method, usize, Option<String>);
+
 /// A run's cell: method, E, variant and seed.
 type CellKey = (Method, usize, Option<String>, u64);
 
@@ -365,7 +368,7 @@ fn once_each(runs: Vec<RunData>, recorded: &BTreeSet<PathBuf>, warnings: &mut Ve
 /// Warns of every group (method × E × variant) whose runs have different lengths: the
 /// report cuts the group to its shortest run.
 fn cut_to_shortest(runs: &[RunData], warnings: &mut Vec<String>) {
-    let mut lengths: BTreeMap<(Method, usize, Option<String>), Vec<(usize, &Path)>> = BTreeMap::new();
+    let mut lengths: BTreeMap<GroupKey, Vec<(usize, &Path)>> = BTreeMap::new();
     for r in runs {
         let key = (r.config.method, r.config.rollouts, r.variant.clone());
         lengths.entry(key).or_default().push((r.env_steps.len(), &r.dir));
@@ -388,7 +391,7 @@ fn cut_to_shortest(runs: &[RunData], warnings: &mut Vec<String>) {
 /// Refuses a group (method × E × variant) whose runs differ in anything but their seed:
 /// averaging over them would mix settings.
 fn same_settings_per_group(runs: &[RunData]) -> Result<()> {
-    let mut first: BTreeMap<(Method, usize, Option<String>), (&RunData, toml::Table)> = BTreeMap::new();
+    let mut first: BTreeMap<GroupKey, (&RunData, toml::Table)> = BTreeMap::new();
     for r in runs {
         let mut settings = r.identity.settings.clone();
         settings.remove("seed");
