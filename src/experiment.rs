@@ -561,10 +561,7 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     };
     merged.grid = union.cells().iter().map(Cell::name).collect();
     if merged != before || held.as_ref() != Some(&union) {
-        write_atomic(
-            &exp_path,
-            toml::to_string(&union).expect("configs serialize").as_bytes(),
-        )?;
+        write_atomic(&exp_path, held_text(&union, out).as_bytes())?;
         write_atomic(&out.join(EXPERIMENT_RECORD), merged.to_toml().as_bytes())?;
     }
     Ok(())

@@ -596,8 +596,15 @@ fn an_experiment_folder_never_comes_to_hold_a_mix() {
     let err = run_all(&edited, &out).unwrap_err().to_string();
     assert!(err.contains("lr_policy: 0.005 -> 0.05"), "{err}");
     assert!(!out.join("z-e2-s2").exists());
-    // The folder's experiment.toml reruns it from anywhere: its map is relative to it.
+    // The folder's experiment.toml (rewritten when cells are added) reruns it from
+    // anywhere: its map is relative to it.
+    let more = ExperimentConfig {
+        seeds: vec![1, 2],
+        ..small("").unwrap()
+    };
+    assert_eq!(run_all(&more, &out).unwrap().done, ["z-e2-s2"]);
     let held = ExperimentConfig::load(&out.join("experiment.toml")).unwrap();
+    assert_eq!(held.seeds, [1, 2]);
     assert!(run_all(&held, &out).unwrap().done.is_empty());
     // An experiment into a run folder is refused.
     let err = run_all(&small("").unwrap(), &out.join("z-e2-s1"))
