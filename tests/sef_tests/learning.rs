@@ -184,12 +184,16 @@ fn run_with_share_rates(cfg: TrainConfig, oracle: &sef::env::Oracle) -> (Vec<f32
 #[test]
 #[ignore]
 fn z_share_rates_over_ten_seeds() {
+    // The seeds of the study by default; `SEF_TEST_SEEDS=11-20` checks held-out ones.
+    let seeds = sef::experiment::parse_seeds(&std::env::var("SEF_TEST_SEEDS").unwrap_or("1-10".into())).unwrap();
+    let n = seeds.len();
     let map = sef::env::Map::load(&repo("configs/maps/map2.toml")).unwrap();
     let fields = sef::env::distance_fields(&map);
     let oracle = sef::env::Oracle::new(&map, &fields, sef::env::OracleSource::Regions).unwrap();
     let rates: Vec<(f64, f64)> = std::thread::scope(|s| {
-        let handles: Vec<_> = (1..=10)
-            .map(|seed| {
+        let handles: Vec<_> = seeds
+            .iter()
+            .map(|&seed| {
                 let cfg = TrainConfig {
                     map: repo("configs/maps/map2.toml"),
                     method: Method::Z,
@@ -204,22 +208,23 @@ fn z_share_rates_over_ten_seeds() {
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    for (seed, (shared, elsewhere)) in (1..).zip(&rates) {
+    for (seed, (shared, elsewhere)) in seeds.iter().zip(&rates) {
         println!(
             "seed {seed}: Z shares on {shared:.3} of the visits where the oracle shares, {elsewhere:.3} elsewhere"
         );
     }
-    let pairs: Vec<(f64, f64)> = (0..10)
-        .flat_map(|a| ((a + 1)..10).map(move |b| (a, b)))
+    let pairs: Vec<(f64, f64)> = (0..n)
+        .flat_map(|a| ((a + 1)..n).map(move |b| (a, b)))
         .map(|(a, b)| ((rates[a].0 + rates[b].0) / 2.0, (rates[a].1 + rates[b].1) / 2.0))
         .collect();
     let min_shared = pairs.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
     let more = pairs.iter().filter(|p| p.0 > p.1).count();
     println!(
-        "seed pairs: pooled share rate where the oracle shares >= {min_shared:.3}; above elsewhere in {more} of 45"
+        "seed pairs: pooled share rate where the oracle shares >= {min_shared:.3}; above elsewhere in {more} of {}",
+        pairs.len()
     );
     assert!(
-        min_shared >= 0.1 && more >= 40,
+        min_shared >= 0.1 && more * 9 >= pairs.len() * 8,
         "the bounds of the CI test no longer hold"
     );
 }
