@@ -99,7 +99,10 @@ fn sharing_beats_independent_learners_on_the_five_rooms() {
     // least 11.5 steps (oracle) and 7.7 steps (Z) below independent's and at most 0.17 and
     // 0.50 of it. So each must be 5 steps below independent and at most 0.6 of it: every
     // seed pair of the study passes, and two pairs of independent runs pass against each
-    // other (a Z that shares nothing useful) in 2.4% of cases.
+    // other (a Z that shares nothing useful) in 2.4% of cases. On seeds the bounds were not
+    // set from, 11-20 (`configs/checks/main-effect-heldout.toml`, `scripts/main_effect_check.py`,
+    // on an AMD EPYC), 44 of the 45 pairs pass: oracle at least 11.5 steps below and at
+    // most 0.19 of independent's, Z at least 5.2 below and, for one pair, 0.67 of it.
     let iterations = 500;
     let config = |method, seed| TrainConfig {
         map: repo("configs/maps/map2.toml"),
@@ -149,11 +152,14 @@ fn sharing_beats_independent_learners_on_the_five_rooms() {
     // tasks' policies from every start (`share_rates`), pooled over its two seeds. Over the
     // ten seeds (`z_share_rates_over_ten_seeds`), Z(share) > 0.5 on 35% of the visits where
     // the oracle shares and 20% elsewhere; pooled over any two of those seeds, at least 11%
-    // where the oracle shares, and more than elsewhere for 44 of the 45 seed pairs.
+    // where the oracle shares, and more than elsewhere for 44 of the 45 seed pairs. On
+    // held-out seeds 11-20 (`SEF_TEST_SEEDS=11-20`) Z shares less (one seed nowhere): at
+    // least 2.7% pooled, and more than elsewhere for 41 of 45 pairs. So the bound is 2%,
+    // and "more where the oracle shares" carries the test.
     let pooled = |f: fn(&(f64, f64)) -> f64| (f(&rates[4]) + f(&rates[5])) / 2.0;
     let (shared, elsewhere) = (pooled(|r| r.0), pooled(|r| r.1));
     assert!(
-        shared >= 0.1 && shared > elsewhere,
+        shared >= 0.02 && shared > elsewhere,
         "Z shares on {shared:.2} of the visits where the oracle shares and {elsewhere:.2} of the others"
     );
 }
@@ -224,7 +230,7 @@ fn z_share_rates_over_ten_seeds() {
         pairs.len()
     );
     assert!(
-        min_shared >= 0.1 && more * 9 >= pairs.len() * 8,
+        min_shared >= 0.02 && more * 9 >= pairs.len() * 8,
         "the bounds of the CI test no longer hold"
     );
 }
