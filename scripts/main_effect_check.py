@@ -9,19 +9,14 @@ seeds 1 and 2: the pair's mean redundant steps over iterations 451-500 for oracl
 be 5 steps below independent learners' and at most 0.6 of it, and every method must end
 below 0.75 of its first 10 iterations.
 """
-import csv, itertools, os, statistics as st, sys
-from collections import defaultdict
+import itertools, statistics as st, sys
 
-folder = sys.argv[1]
+from reproduction_tables import avg, load
+
 runs = {}
-for d in sorted(os.listdir(folder)):
-    p = os.path.join(folder, d, 'curves.csv')
-    if not os.path.isfile(p): continue
-    per = defaultdict(list)
-    for r in csv.DictReader(open(p)):
-        per[int(r['iteration'])].append(float(r['redundant_steps']))
+for d, tasks in load(sys.argv[1]).items():
     method, e, seed = d.rsplit('-', 2)
-    runs[(method, int(seed[1:]))] = [st.mean(per[i]) for i in sorted(per)]
+    runs[(method, int(seed[1:]))] = avg(tasks)
 seeds = sorted({s for _, s in runs})
 end = lambda m, s: st.mean(runs[(m, s)][450:500])
 first = lambda m, s: st.mean(runs[(m, s)][:10])
