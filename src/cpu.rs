@@ -22,12 +22,28 @@ const MI_OPTION_PURGE_DELAY: std::ffi::c_int = 15;
 /// Sets the allocator's purging off and the size of the global rayon pool: the threads a
 /// run's networks share (and flex's own ops). Fails if the pool was already built.
 pub fn configure(threads: usize) -> Result<(), String> {
-    // SAFETY: a plain option setter of the linked allocator, called before any thread starts.
-    unsafe { mi_option_set(MI_OPTION_PURGE_DELAY, -1) };
+    keep_freed_pages();
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
         .build_global()
         .map_err(|e| format!("--threads: {e}"))
+}
+
+/// Sets mimalloc's purging off, so freed pages stay for the next allocation (see above): for
+/// a program, or a Python extension, that installs mimalloc as its global allocator. Call it
+/// once, before the threads that allocate start.
+pub fn keep_freed_pages() {
+    // SAFETY: a plain option setter of the linked allocator, called before any thread starts.
+    unsafe { mi_option_set(MI_OPTION_PURGE_DELAY, -1) };
+}
+
+/// The threads to use when `asked` for some, and the cores this process may run on: at most
+/// those (more only contend for them: `--threads 32` on 2 cores ran 24 times slower, and
+/// `--threads 100000` never started), by default all of them. A caller that asked for more
+/// than the cores says so.
+pub fn threads(asked: Option<usize>) -> (usize, usize) {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (asked.map_or(cores, |n| n.min(cores)), cores)
 }
 
 /// Runs `f` compiled for AVX-512F where the CPU has it, for the baseline x86-64 otherwise:

@@ -105,17 +105,12 @@ impl Cli {
     }
 }
 
-/// The threads to use: `--threads`, at most the cores this process may run on (more only
-/// contend for them: `--threads 32` on 2 cores ran 24 times slower, and `--threads 100000`
-/// never started), by default all of them.
+/// The threads to use ([`sef::cpu::threads`]), with a warning when `--threads` asked for
+/// more than the cores.
 fn threads(asked: Option<usize>) -> usize {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    match asked {
-        Some(n) if n > cores => {
-            warn!("warning: --threads {n} is more than the {cores} cores this process can use; using {cores}");
-            cores
-        }
-        Some(n) => n,
-        None => cores,
+    let (n, cores) = sef::cpu::threads(asked);
+    if let Some(asked) = asked.filter(|&a| a > cores) {
+        warn!("warning: --threads {asked} is more than the {cores} cores this process can use; using {cores}");
     }
+    n
 }

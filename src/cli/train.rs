@@ -4,6 +4,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use sef::files::FolderLock;
+use sef::train::{Overrides, default_folder};
 use sef::{Backend, Method, Run, TrainConfig};
 
 use super::map_inspect::path_length_warnings;
@@ -79,46 +80,22 @@ pub fn run(args: Args) -> sef::Result<()> {
 /// The run the flags (over the config file's values) describe, and its output folder,
 /// claimed and locked once everything is checked.
 fn fresh_run(args: Args) -> sef::Result<(Run, FolderLock)> {
-    let mut config = match &args.config {
+    let config = match &args.config {
         Some(path) => TrainConfig::load(path)?,
         None => TrainConfig::default(),
     };
-    if let Some(v) = args.map {
-        config.map = v;
+    let config = Overrides {
+        map: args.map,
+        method: args.method,
+        rollouts: args.rollouts,
+        iterations: args.iterations,
+        seed: args.seed,
+        backend: args.backend,
+        checkpoint_every: args.checkpoint_every,
     }
-    config.map = sef::files::normalize(&config.map);
-    if let Some(v) = args.method {
-        config.method = v;
-    }
-    if let Some(v) = args.rollouts {
-        config.rollouts = v;
-    }
-    if let Some(v) = args.iterations {
-        config.iterations = v;
-    }
-    if let Some(v) = args.seed {
-        config.seed = v;
-    }
-    if let Some(v) = args.backend {
-        config.backend = v;
-    }
-    if let Some(v) = args.checkpoint_every {
-        config.checkpoint_every = v;
-    }
-    let out = args.out.unwrap_or_else(|| {
-        let map = config
-            .map
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        PathBuf::from(format!(
-            "artifacts/runs/{map}-{}-e{}-s{}",
-            config.method, config.rollouts, config.seed
-        ))
-    });
-    // Everything is checked before the folder is claimed.
-    let run = Run::new(config)?;
-    let (folder, aside) = sef::train::claim_fresh_folder(&out, args.force)?;
+    .apply(config);
+    let out = args.out.unwrap_or_else(|| default_folder(&config));
+    let (run, folder, aside) = sef::train::fresh(config, &out, args.force)?;
     if let Some(aside) = aside {
         warn!("moved the run in {} aside to {}", out.display(), aside.display());
     }

@@ -17,7 +17,7 @@ use crate::config::{Starts, TrainConfig};
 use crate::cpu::on_busy_pool;
 use crate::env::{DistanceField, Map, Oracle, StartSchedule, StartTable, distance_fields};
 use crate::error::{Error, Result};
-use crate::files::{FolderLock, lock_folder, move_aside, write_atomic};
+use crate::files::{FolderLock, lock_folder, move_aside, normalize, write_atomic};
 use crate::iteration::{IterationLog, Method, Streams, World, iterate};
 use crate::losses::Layout;
 use crate::provenance::{Identity, RUN_RECORD, RunRecord, changed_keys};
@@ -205,6 +205,71 @@ pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<(FolderLock, Option
     let aside = move_aside(out)?;
     drop(lock);
     Ok((lock_folder(out)?, Some(aside)))
+}
+
+/// What `sef train`'s flags (and the arguments of the Python binding's `sef.train`) set over
+/// the values of a config file; None keeps the file's value, or the default.
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    pub map: Option<PathBuf>,
+    pub method: Option<Method>,
+    pub rollouts: Option<usize>,
+    pub iterations: Option<usize>,
+    pub seed: Option<u64>,
+    pub backend: Option<Backend>,
+    pub checkpoint_every: Option<usize>,
+}
+
+impl Overrides {
+    /// `config` with these values set and its map path normalised (the run records it, so
+    /// `configs/paper/../maps/map1.toml` and `configs/maps/map1.toml` are one run).
+    pub fn apply(self, mut config: TrainConfig) -> TrainConfig {
+        if let Some(v) = self.map {
+            config.map = v;
+        }
+        config.map = normalize(&config.map);
+        if let Some(v) = self.method {
+            config.method = v;
+        }
+        if let Some(v) = self.rollouts {
+            config.rollouts = v;
+        }
+        if let Some(v) = self.iterations {
+            config.iterations = v;
+        }
+        if let Some(v) = self.seed {
+            config.seed = v;
+        }
+        if let Some(v) = self.backend {
+            config.backend = v;
+        }
+        if let Some(v) = self.checkpoint_every {
+            config.checkpoint_every = v;
+        }
+        config
+    }
+}
+
+/// The folder of a fresh run when none is named: `artifacts/runs/<map>-<method>-e<E>-s<seed>`.
+pub fn default_folder(config: &TrainConfig) -> PathBuf {
+    let map = config
+        .map
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    PathBuf::from(format!(
+        "artifacts/runs/{map}-{}-e{}-s{}",
+        config.method, config.rollouts, config.seed
+    ))
+}
+
+/// A fresh run of `config` ([`Run::new`]) and its folder `out`, claimed and locked once
+/// everything is checked ([`claim_fresh_folder`]), with where a run already there was moved
+/// (`force`).
+pub fn fresh(config: TrainConfig, out: &Path, force: bool) -> Result<(Run, FolderLock, Option<PathBuf>)> {
+    let run = Run::new(config)?;
+    let (folder, aside) = claim_fresh_folder(out, force)?;
+    Ok((run, folder, aside))
 }
 
 /// Locks run folder `dir` and loads its run from the latest checkpoint, to train on. The
