@@ -175,6 +175,16 @@ impl Map {
             .into_pyarray(py)
     }
 
+    /// A map never changes: a copy is the map itself (`gymnasium.make` deep-copies its
+    /// arguments).
+    fn __copy__(slf: Py<Self>) -> Py<Self> {
+        slf
+    }
+
+    fn __deepcopy__(slf: Py<Self>, _memo: &Bound<'_, PyAny>) -> Py<Self> {
+        slf
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "<sef.Map {:?}: {} x {}, {} cells, {} tasks>",
