@@ -140,9 +140,8 @@ pub fn python<'py>(py: Python<'py>, value: &toml::Value) -> PyResult<Bound<'py, 
     })
 }
 
-/// A config as a dict of its keys, read from the text of its `config.toml`: its f32 values
-/// as written there (`clip = 0.2`, not the f64 of the f32 nearest 0.2).
+/// A config as a dict of its keys, as its `config.toml` holds them (f32 values widened to
+/// f64, `clip = 0.20000000298023224`: given back to `sef.train`, they are the same f32).
 pub fn config_dict<'py>(py: Python<'py>, config: &TrainConfig) -> PyResult<Bound<'py, PyAny>> {
-    let value: toml::Value = toml::from_str(&config.to_toml()).expect("a config's TOML reads back");
-    python(py, &value)
+    python(py, &toml::Value::try_from(config).expect("configs serialize"))
 }
