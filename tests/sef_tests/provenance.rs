@@ -21,6 +21,11 @@ fn run_all(cfg: &ExperimentConfig, out: &Path) -> sef::Result<experiment::Ran> {
     experiment::run(cfg, out, 2, Shard::ALL, false)
 }
 
+/// Whether some warning of `report` holds every one of `parts`.
+fn warned(report: &experiment::Report, parts: &[&str]) -> bool {
+    report.warnings.iter().any(|w| parts.iter().all(|p| w.contains(p)))
+}
+
 fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
@@ -78,10 +83,7 @@ fn an_edited_experiment_is_refused_before_any_work_naming_the_changed_keys() {
     // The report warns of the cells the union grid lacks (seed 1 at E = 3).
     let report = experiment::report(std::slice::from_ref(&out), &out).unwrap();
     assert!(
-        report
-            .warnings
-            .iter()
-            .any(|w| w.contains("incomplete") && w.contains("z-e3-s1 (not run)")),
+        warned(&report, &["incomplete", "z-e3-s1 (not run)"]),
         "{:?}",
         report.warnings
     );
@@ -639,10 +641,16 @@ fn a_report_says_what_it_cut_what_is_not_the_experiment_and_what_was_edited() {
         .train(&out.join("z-e2-s3"), &mut |_, _| {})
         .unwrap();
     let report = experiment::report(std::slice::from_ref(&out), &out).unwrap();
-    let has = |what: &str| report.warnings.iter().any(|w| w.contains(what));
-    assert!(has("z-e2-s3 is not a cell of the experiment"), "{:?}", report.warnings);
     assert!(
-        has("have 2 to 6 iterations: the group is reported over its first 2"),
+        warned(&report, &["z-e2-s3 is not a cell of the experiment"]),
+        "{:?}",
+        report.warnings
+    );
+    assert!(
+        warned(
+            &report,
+            &["have 2 to 6 iterations: the group is reported over its first 2"]
+        ),
         "{:?}",
         report.warnings
     );
@@ -653,10 +661,7 @@ fn a_report_says_what_it_cut_what_is_not_the_experiment_and_what_was_edited() {
     std::fs::write(&path, read(&path).replace("hidden = [16]", "hidden = [64]")).unwrap();
     let report = experiment::report(std::slice::from_ref(&out), &out).unwrap();
     assert!(
-        report
-            .warnings
-            .iter()
-            .any(|w| w.contains("does not describe the runs") && w.contains("hidden: [16] -> [64]")),
+        warned(&report, &["does not describe the runs", "hidden: [16] -> [64]"]),
         "{:?}",
         report.warnings
     );
