@@ -155,20 +155,8 @@ impl ExperimentConfig {
     pub fn parse(text: &str, origin: &str, base: &Path) -> Result<Self> {
         let mut cfg: ExperimentConfig =
             toml::from_str(text).map_err(|e| Error::toml(origin, "bad experiment config", text, &e))?;
-        cfg.map = normalize(&base.join(&cfg.map));
-        // Profiles are named relative to the experiment file, kept relative to here.
-        cfg.profile = cfg.profile.map(|p| normalize(&base.join(p)));
-        for (name, table) in cfg.variants.iter_mut() {
-            if let Some(v) = table.get_mut(PROFILE) {
-                let path = v.as_str().ok_or_else(|| {
-                    Error::invalid(
-                        format!("{origin}: [variants.{name}].{PROFILE}"),
-                        "expected the path of a train config file",
-                    )
-                })?;
-                *v = normalize(&base.join(path)).display().to_string().into();
-            }
-        }
+        // The map and profiles are named relative to the experiment file, kept relative to here.
+        cfg.rebase_paths(origin, |p| normalize(&base.join(p)))?;
         let field =
             |name: &str, ok: bool, expected: &str| Error::require(ok, format!("{origin}: field `{name}`"), expected);
         field("methods", !cfg.methods.is_empty(), "at least one method")?;
@@ -240,6 +228,25 @@ impl ExperimentConfig {
             }
         }
         Ok(cfg)
+    }
+
+    /// Every path the config names (the map, the profiles, a variant's too) as `rebase` gives
+    /// it; a variant's `profile` must be a path.
+    fn rebase_paths(&mut self, origin: &str, rebase: impl Fn(&Path) -> PathBuf) -> Result<()> {
+        self.map = rebase(&self.map);
+        self.profile = self.profile.as_deref().map(&rebase);
+        for (name, table) in self.variants.iter_mut() {
+            if let Some(v) = table.get_mut(PROFILE) {
+                let path = v.as_str().ok_or_else(|| {
+                    Error::invalid(
+                        format!("{origin}: [variants.{name}].{PROFILE}"),
+                        "expected the path of a train config file",
+                    )
+                })?;
+                *v = rebase(Path::new(path)).display().to_string().into();
+            }
+        }
+        Ok(())
     }
 
     /// The variants' names (by name), or one `None` without variants.
@@ -575,16 +582,8 @@ const CELLS_LOCK: &str = ".sef.cells.lock";
 /// reruns it from any working folder.
 fn held_text(cfg: &ExperimentConfig, out: &Path) -> String {
     let mut held = cfg.clone();
-    held.map = relative_to(&cfg.map, out);
-    held.profile = cfg.profile.as_ref().map(|p| relative_to(p, out));
-    for table in held.variants.values_mut() {
-        if let Some(v) = table.get_mut(PROFILE) {
-            *v = relative_to(Path::new(v.as_str().unwrap_or_default()), out)
-                .display()
-                .to_string()
-                .into();
-        }
-    }
+    held.rebase_paths(&cfg.name, |p| relative_to(p, out))
+        .expect("a parsed config's profiles are paths");
     toml::to_string(&held).expect("configs serialize")
 }
 
@@ -611,16 +610,7 @@ fn read_held(path: &Path) -> Result<Option<ExperimentConfig>> {
         .map_err(|e| Error::toml(&path.display().to_string(), "bad experiment record", &text, &e))?;
     // Its paths are relative to its folder; compared with a fresh config's, from here.
     let base = path.parent().unwrap_or(Path::new("."));
-    held.map = normalize(&base.join(&held.map));
-    held.profile = held.profile.map(|p| normalize(&base.join(p)));
-    for table in held.variants.values_mut() {
-        if let Some(v) = table.get_mut(PROFILE) {
-            *v = normalize(&base.join(v.as_str().unwrap_or_default()))
-                .display()
-                .to_string()
-                .into();
-        }
-    }
+    held.rebase_paths(&path.display().to_string(), |p| normalize(&base.join(p)))?;
     Ok(Some(held))
 }
 

@@ -274,11 +274,7 @@ pub fn of_folder(dir: &Path) -> Result<FolderRun> {
 fn legacy_record(dir: &Path, config: &TrainConfig) -> Result<RunRecord> {
     let copy = dir.join("checkpoint").join("map.toml");
     let map = if copy.is_file() {
-        let mut map = Map::parse(&read_input(&copy)?, &copy.display().to_string())?;
-        if let Some(t) = map.start_table.take() {
-            map.start_table = Some(config.map.parent().unwrap_or(Path::new(".")).join(t));
-        }
-        map
+        Map::parse_as(&read_input(&copy)?, &copy.display().to_string(), &config.map)?
     } else {
         Map::load(&config.map).map_err(|e| {
             Error::invalid(

@@ -123,10 +123,15 @@ fn grid_lines(text: &str) -> Vec<&str> {
 impl Map {
     /// Reads and validates a map file.
     pub fn load(path: &Path) -> Result<Map> {
-        let text = read_input(path)?;
-        let mut map = Map::parse(&text, &path.display().to_string())?;
+        Map::parse_as(&read_input(path)?, &path.display().to_string(), path)
+    }
+
+    /// Parses map text as the map file at `file` (a copy of it, e.g. a checkpoint's): its
+    /// start table is named relative to `file`.
+    pub fn parse_as(text: &str, origin: &str, file: &Path) -> Result<Map> {
+        let mut map = Map::parse(text, origin)?;
         if let Some(table) = &map.start_table {
-            let base = path.parent().unwrap_or(Path::new("."));
+            let base = file.parent().unwrap_or(Path::new("."));
             map.start_table = Some(normalize(&base.join(table)));
         }
         Ok(map)

@@ -329,7 +329,11 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
     })?;
 
     let map_path = dir.join("map.toml");
-    let mut map = Map::parse(&read_text(&map_path)?, &map_path.display().to_string())?;
+    let map = Map::parse_as(
+        &read_text(&map_path)?,
+        &map_path.display().to_string(),
+        &meta.config.map,
+    )?;
     if map.hash() != meta.map_hash || map.name != meta.map_name {
         return Err(Error::invalid(
             map_path.display().to_string(),
@@ -338,9 +342,6 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
                 meta.map_name, meta.map_hash
             ),
         ));
-    }
-    if let Some(table) = map.start_table.take() {
-        map.start_table = Some(meta.config.map.parent().unwrap_or(Path::new(".")).join(table));
     }
     // The table the run trained with: the checkpoint's copy (format 2), else the file its
     // map names (format 1, which kept none).

@@ -423,25 +423,36 @@ impl Run {
     pub fn on_map(config: TrainConfig, map: Map) -> Result<Run> {
         config.validate()?;
         let table = config.start_table(&map)?;
-        // The world first: its errors name the config's fields, and cost no network.
-        world_parts(&config, &map, &distance_fields(&map), table.as_ref())?;
-        check_memory(&config, &map)?;
-        let agent = Agent::new(
-            &map,
-            config.method == Method::Compound,
-            config.method == Method::Z,
-            &config.agent_config(),
-            &config.backend.device()?,
-            &mut stream(config.seed, INIT_STREAM),
-        );
-        Run::with_agent(config, map, agent, table)
+        Run::build(config, map, table, |config, map| {
+            check_memory(config, map)?;
+            Ok(Agent::new(
+                map,
+                config.method == Method::Compound,
+                config.method == Method::Z,
+                &config.agent_config(),
+                &config.backend.device()?,
+                &mut stream(config.seed, INIT_STREAM),
+            ))
+        })
     }
 
     /// A run at iteration 0 around given networks, with its start table (also the base a
     /// checkpoint loads into).
     pub fn with_agent(config: TrainConfig, map: Map, agent: Agent, start_table: Option<StartTable>) -> Result<Run> {
+        Run::build(config, map, start_table, |_, _| Ok(agent))
+    }
+
+    /// A run at iteration 0: the world first ([`world_parts`]: its errors name the config's
+    /// fields and cost no network), then the networks `agent` makes.
+    fn build(
+        config: TrainConfig,
+        map: Map,
+        start_table: Option<StartTable>,
+        agent: impl FnOnce(&TrainConfig, &Map) -> Result<Agent>,
+    ) -> Result<Run> {
         let fields = distance_fields(&map);
         let (oracle, starts) = world_parts(&config, &map, &fields, start_table.as_ref())?;
+        let agent = agent(&config, &map)?;
         Ok(Run {
             actions: stream(config.seed, ACTION_STREAM),
             shares: stream(config.seed, SHARE_STREAM),
