@@ -16,6 +16,7 @@ use crate::error::{Error, Result, read_input, read_text};
 use crate::files::{create_dir, lock_file, lock_folder, normalize, relative_to, write_atomic};
 use crate::iteration::Method;
 use crate::provenance::{EXPERIMENT_RECORD, ExperimentRecord, Identity, changed_keys};
+use crate::report::reference::Reference;
 use crate::report::{ReportOptions, ZmapScale, find_runs, write_report};
 use crate::runs::{run_name, valid_variant_name};
 use crate::train::Run;
@@ -42,6 +43,13 @@ pub struct ReportConfig {
     /// The Z maps' colours: on the fixed scale [0, 1], auto-scaled per panel as the authors'
     /// plots are (so they cannot show whether Z passed Z_c), or both.
     pub zmap_scale: ZmapScale,
+    /// Reference runs to compare the returns with (a CSV relative to the experiment file,
+    /// [`crate::report::reference`]), e.g. the authors' logged runs of environment 2.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<PathBuf>,
+    /// What the report calls them ("the reference runs" if unset).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_label: Option<String>,
 }
 
 impl Default for ReportConfig {
@@ -51,7 +59,19 @@ impl Default for ReportConfig {
             pair: Pairs(vec![(0, 1)]),
             zmap_rollouts: None,
             zmap_scale: ZmapScale::Fixed,
+            reference: None,
+            reference_label: None,
         }
+    }
+}
+
+impl ReportConfig {
+    /// The reference runs, read, if the config names them.
+    fn load_reference(&self) -> Result<Option<Reference>> {
+        self.reference
+            .as_deref()
+            .map(|p| Reference::load(p, self.reference_label.as_deref().unwrap_or("the reference runs")))
+            .transpose()
     }
 }
 
@@ -207,6 +227,8 @@ impl ExperimentConfig {
                 }
             }
         }
+        // A reference that does not read would stop the report after every run trained.
+        cfg.report.load_reference()?;
         if cfg.methods.contains(&Method::Z) {
             for &(i, j) in &cfg.report.pair.0 {
                 field(
@@ -235,6 +257,7 @@ impl ExperimentConfig {
     fn rebase_paths(&mut self, origin: &str, rebase: impl Fn(&Path) -> PathBuf) -> Result<()> {
         self.map = rebase(&self.map);
         self.profile = self.profile.as_deref().map(&rebase);
+        self.report.reference = self.report.reference.as_deref().map(&rebase);
         for (name, table) in self.variants.iter_mut() {
             if let Some(v) = table.get_mut(PROFILE) {
                 let path = v.as_str().ok_or_else(|| {
@@ -801,10 +824,9 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
     let exp = dirs.iter().map(|d| d.join("experiment.toml")).find(|p| p.is_file());
     let (title, config_text, report_cfg) = match &exp {
         Some(p) => {
-            let text = read_text(p)?;
-            let cfg: ExperimentConfig = toml::from_str(&text)
-                .map_err(|e| Error::toml(&p.display().to_string(), "bad experiment config", &text, &e))?;
-            (cfg.name.clone(), Some(text), cfg.report)
+            // Read as the folder holds it: paths relative to the folder.
+            let cfg = read_held(p)?.expect("the file is there");
+            (cfg.name.clone(), Some(read_text(p)?), cfg.report)
         }
         None => (
             format!("sef runs in {}", dirs[0].display()),
@@ -819,6 +841,7 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
             settings_text.get_or_insert_with(|| toml::to_string(&record.settings).expect("records serialize"));
         }
     }
+    let reference = report_cfg.load_reference()?;
     let opts = ReportOptions {
         threshold: report_cfg.threshold,
         pairs: report_cfg.pair.0,
@@ -828,6 +851,7 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
         config_text,
         settings_text,
         warnings: found.warnings.clone(),
+        reference,
     };
     Ok(Report {
         files: write_report(&found.runs, out, &opts)?,

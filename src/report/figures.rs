@@ -6,8 +6,9 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::Groups;
+use super::reference::Reference;
 use super::stats::{bootstrap, mean, moving_average, spearman};
+use super::{Groups, Metric};
 use crate::env::{DistanceField, Map, Oracle};
 use crate::error::{Error, Result, read_text};
 use crate::iteration::Method;
@@ -52,7 +53,8 @@ fn series_styles(groups: &Groups) -> BTreeMap<Series, (String, RGBColor)> {
         .collect()
 }
 
-/// One curve in one panel: x (M env steps), mean, band low and high.
+/// One curve in one panel: x (M env steps), mean, band low and high (none for a reference
+/// run, drawn dashed).
 struct Line {
     label: String,
     color: RGBColor,
@@ -60,9 +62,10 @@ struct Line {
     y: Vec<f64>,
     lo: Vec<f64>,
     hi: Vec<f64>,
+    dashed: bool,
 }
 
-fn lines_for(groups: &Groups, rollouts: usize, col: usize) -> Vec<Line> {
+fn lines_for(groups: &Groups, rollouts: usize, col: usize, metric: Metric) -> Vec<Line> {
     let styles = series_styles(groups);
     let mut out = Vec::new();
     for ((e, method, variant), runs) in groups {
@@ -74,7 +77,7 @@ fn lines_for(groups: &Groups, rollouts: usize, col: usize) -> Vec<Line> {
             variant: variant.clone(),
         }]
             .clone();
-        let smoothed: Vec<Vec<f64>> = runs.iter().map(|r| moving_average(&r.series(col))).collect();
+        let smoothed: Vec<Vec<f64>> = runs.iter().map(|r| moving_average(&r.series(metric, col))).collect();
         let n = smoothed[0].len();
         // Every 5th iteration keeps the bootstrap cheap; curves are smooth at that spacing.
         let idx: Vec<usize> = (0..n).step_by(5).chain(std::iter::once(n - 1)).collect();
@@ -85,6 +88,7 @@ fn lines_for(groups: &Groups, rollouts: usize, col: usize) -> Vec<Line> {
             y: Vec::new(),
             lo: Vec::new(),
             hi: Vec::new(),
+            dashed: false,
         };
         for &i in &idx {
             let at: Vec<f64> = smoothed.iter().map(|s| s[i]).collect();
@@ -100,32 +104,55 @@ fn lines_for(groups: &Groups, rollouts: usize, col: usize) -> Vec<Line> {
     out
 }
 
+/// The reference runs of E = `rollouts` (mean return over tasks), with the same moving
+/// average as the report's runs, in their method's colour.
+fn reference_lines(reference: &Reference, rollouts: usize) -> Vec<Line> {
+    reference
+        .runs
+        .iter()
+        .filter(|((_, e), _)| *e == rollouts)
+        .map(|((method, _), run)| {
+            let y = moving_average(&run.returns);
+            Line {
+                label: format!("{method}: {}", reference.label),
+                color: method_color(*method),
+                x: run.env_steps.iter().map(|s| s / 1e6).collect(),
+                lo: y.clone(),
+                hi: y.clone(),
+                y,
+                dashed: true,
+            }
+        })
+        .collect()
+}
+
 /// How many curves each panel of `groups`' figure draws.
 pub fn curves_per_panel(groups: &Groups) -> usize {
     series_styles(groups).len()
 }
 
-fn draw_curves<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    groups: &Groups,
-    panels: &[Vec<Vec<Line>>],
-    title: &str,
-) -> std::result::Result<(), String> {
+fn draw_curves<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, figure: &Curves) -> std::result::Result<(), String> {
+    let Curves {
+        groups,
+        panels,
+        metric,
+        title,
+    } = *figure;
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
-    let mut rollouts: Vec<usize> = groups.keys().map(|k| k.0).collect();
-    rollouts.dedup();
-    let n_tasks = groups.values().map(|g| g[0].n_tasks()).max().unwrap_or(1);
-    let y_max = groups
-        .values()
-        .flat_map(|g| g.iter().flat_map(|r| r.average()))
-        .fold(1.0f64, f64::max)
-        * 1.05;
-    let areas = root.split_evenly((rollouts.len(), n_tasks + 1));
+    let rollouts = rollouts_of(groups);
+    let columns = panels.first().map_or(1, Vec::len);
+    let ys = || groups.values().flat_map(|g| g.iter().flat_map(|r| r.average(metric)));
+    // Redundant steps from 0 (optimal); returns from their lowest up to their highest.
+    let (y_min, y_max) = match metric {
+        Metric::Redundant => (0.0, ys().fold(1.0f64, f64::max) * 1.05),
+        Metric::Return => (ys().fold(0.0f64, f64::min) - 0.05, ys().fold(0.0f64, f64::max) + 0.05),
+    };
+    let areas = root.split_evenly((rollouts.len(), columns));
     for (r, &e) in rollouts.iter().enumerate() {
-        for col in 0..=n_tasks {
-            let area = &areas[r * (n_tasks + 1) + col];
+        for col in 0..columns {
+            let area = &areas[r * columns + col];
             let lines = &panels[r][col];
             let x_max = lines.iter().flat_map(|l| l.x.iter().copied()).fold(0.01f64, f64::max);
             let caption = if col == 0 {
@@ -138,12 +165,12 @@ fn draw_curves<DB: DrawingBackend>(
                 .margin(8)
                 .x_label_area_size(36)
                 .y_label_area_size(44)
-                .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+                .build_cartesian_2d(0.0..x_max, y_min..y_max)
                 .map_err(err)?;
             chart
                 .configure_mesh()
                 .x_desc("million environment steps")
-                .y_desc("redundant steps")
+                .y_desc(metric.label())
                 .x_labels(5)
                 .y_labels(6)
                 .label_style(("sans-serif", 12))
@@ -151,31 +178,47 @@ fn draw_curves<DB: DrawingBackend>(
                 .map_err(err)?;
             for l in lines {
                 let c = l.color;
-                let band: Vec<(f64, f64)> =
-                    l.x.iter()
-                        .zip(&l.hi)
-                        .map(|(&x, &y)| (x, y))
-                        .chain(l.x.iter().zip(&l.lo).rev().map(|(&x, &y)| (x, y)))
-                        .collect();
-                chart
-                    .draw_series(std::iter::once(Polygon::new(band, c.mix(0.2).filled())))
-                    .map_err(err)?;
-                let series = chart
-                    .draw_series(LineSeries::new(
-                        l.x.iter().zip(&l.y).map(|(&x, &y)| (x, y)),
-                        c.stroke_width(2),
-                    ))
-                    .map_err(err)?;
+                let points = l.x.iter().zip(&l.y).map(|(&x, &y)| (x, y));
+                let series = if l.dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(points, 6, 4, c.stroke_width(2)))
+                        .map_err(err)?
+                } else {
+                    let band: Vec<(f64, f64)> =
+                        l.x.iter()
+                            .zip(&l.hi)
+                            .map(|(&x, &y)| (x, y))
+                            .chain(l.x.iter().zip(&l.lo).rev().map(|(&x, &y)| (x, y)))
+                            .collect();
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(band, c.mix(0.2).filled())))
+                        .map_err(err)?;
+                    chart
+                        .draw_series(LineSeries::new(points, c.stroke_width(2)))
+                        .map_err(err)?
+                };
                 if r == 0 && col == 0 {
-                    series
-                        .label(l.label.as_str())
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3)));
+                    let series = series.label(l.label.as_str());
+                    let style = c.stroke_width(3);
+                    if l.dashed {
+                        series.legend(move |(x, y)| {
+                            EmptyElement::at((x, y))
+                                + PathElement::new(vec![(0, 0), (6, 0)], style)
+                                + PathElement::new(vec![(11, 0), (18, 0)], style)
+                        });
+                    } else {
+                        series.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
+                    }
                 }
             }
             if r == 0 && col == 0 && !groups.is_empty() {
                 chart
                     .configure_series_labels()
-                    .position(SeriesLabelPosition::LowerLeft)
+                    .position(match metric {
+                        Metric::Redundant => SeriesLabelPosition::LowerLeft,
+                        // Returns start low and rise late: the upper left stays clear.
+                        Metric::Return => SeriesLabelPosition::UpperLeft,
+                    })
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK)
                     .label_font(("sans-serif", 13))
@@ -187,19 +230,41 @@ fn draw_curves<DB: DrawingBackend>(
     root.present().map_err(err)
 }
 
-/// The learning-curve figure: rows = E, columns = average + one per task.
-pub fn learning_curves(groups: &Groups, stem: &Path, title: &str) -> Result<()> {
+fn rollouts_of(groups: &Groups) -> Vec<usize> {
     let mut rollouts: Vec<usize> = groups.keys().map(|k| k.0).collect();
     rollouts.dedup();
-    let n_tasks = groups.values().map(|g| g[0].n_tasks()).max().unwrap_or(1);
-    let size = (330 * (n_tasks as u32 + 1), 270 * rollouts.len() as u32 + 40);
+    rollouts
+}
+
+/// The learning-curve figure, rows = E: of redundant steps, columns = average + one per
+/// task (the paper's layout); of returns, the average over tasks only, with `reference`'s
+/// runs of each E dashed.
+pub fn learning_curves(
+    groups: &Groups,
+    metric: Metric,
+    reference: Option<&Reference>,
+    stem: &Path,
+    title: &str,
+) -> Result<()> {
+    let rollouts = rollouts_of(groups);
+    let columns = match metric {
+        Metric::Redundant => groups.values().map(|g| g[0].n_tasks()).max().unwrap_or(1) + 1,
+        Metric::Return => 1,
+    };
+    // One column is drawn wide: the title and the legend need the room.
+    let width = if columns == 1 { 800 } else { 330 * columns as u32 };
+    let size = (width, 270 * rollouts.len() as u32 + 40);
     // The bands once for both pictures, a panel at a time (a stop may come between).
     let mut panels = Vec::new();
     for &e in &rollouts {
         let mut row = Vec::new();
-        for col in 0..=n_tasks {
+        for col in 0..columns {
             stop_point("the report")?;
-            row.push(lines_for(groups, e, col));
+            let mut lines = lines_for(groups, e, col, metric);
+            if let (Some(reference), 0) = (reference, col) {
+                lines.extend(reference_lines(reference, e));
+            }
+            row.push(lines);
         }
         panels.push(row);
     }
@@ -209,21 +274,24 @@ pub fn learning_curves(groups: &Groups, stem: &Path, title: &str) -> Result<()> 
         &Curves {
             groups,
             panels: &panels,
+            metric,
             title,
         },
     )
 }
 
+#[derive(Clone, Copy)]
 struct Curves<'a> {
     groups: &'a Groups,
     /// The lines of each panel: `panels[row of E][column]`.
     panels: &'a [Vec<Vec<Line>>],
+    metric: Metric,
     title: &'a str,
 }
 
 impl Figure for Curves<'_> {
     fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> std::result::Result<(), String> {
-        draw_curves(root, self.groups, self.panels, self.title)
+        draw_curves(root, self)
     }
 }
 

@@ -4,6 +4,7 @@
 //! into training.
 
 pub mod figures;
+pub mod reference;
 pub mod stats;
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -36,6 +37,27 @@ pub struct RunData {
     pub env_steps: Vec<f64>,
     /// `redundant[task][iteration - 1]`, our definition.
     pub redundant: Vec<Vec<f64>>,
+    /// `returns[task][iteration - 1]`: the undiscounted episode return, mean over the
+    /// task's E episodes (what the authors' logs record).
+    pub returns: Vec<Vec<f64>>,
+}
+
+/// What a learning curve shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Metric {
+    /// Redundant steps (the paper's figures).
+    Redundant,
+    /// Mean undiscounted episode return.
+    Return,
+}
+
+impl Metric {
+    pub fn label(self) -> &'static str {
+        match self {
+            Metric::Redundant => "redundant steps",
+            Metric::Return => "mean return",
+        }
+    }
 }
 
 impl RunData {
@@ -43,29 +65,38 @@ impl RunData {
         self.redundant.len()
     }
 
+    fn per_task(&self, metric: Metric) -> &[Vec<f64>] {
+        match metric {
+            Metric::Redundant => &self.redundant,
+            Metric::Return => &self.returns,
+        }
+    }
+
     /// Mean over tasks per iteration (the paper's "Average").
-    pub fn average(&self) -> Vec<f64> {
+    pub fn average(&self, metric: Metric) -> Vec<f64> {
+        let tasks = self.per_task(metric);
         (0..self.env_steps.len())
-            .map(|i| mean(&self.redundant.iter().map(|r| r[i]).collect::<Vec<_>>()))
+            .map(|i| mean(&tasks.iter().map(|r| r[i]).collect::<Vec<_>>()))
             .collect()
     }
 
     /// Series `col`: 0 = average, 1 + k = task k.
-    pub fn series(&self, col: usize) -> Vec<f64> {
+    pub fn series(&self, metric: Metric, col: usize) -> Vec<f64> {
         if col == 0 {
-            self.average()
+            self.average(metric)
         } else {
-            self.redundant[col - 1].clone()
+            self.per_task(metric)[col - 1].clone()
         }
     }
 }
 
-/// A run's `curves.csv` as the report needs it: env steps per iteration and redundant steps
-/// per task and iteration.
+/// A run's `curves.csv` as the report needs it: env steps per iteration, and redundant steps
+/// and return per task and iteration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curves {
     pub env_steps: Vec<f64>,
     pub redundant: Vec<Vec<f64>>,
+    pub returns: Vec<Vec<f64>>,
 }
 
 /// Parses `curves.csv` text, checking what the report relies on: the columns it reads, one
@@ -80,13 +111,14 @@ pub fn parse_curves(text: &str, origin: &str) -> Result<Curves> {
             .position(|h| *h == name)
             .ok_or_else(|| Error::invalid(origin.to_string(), format!("no column {name}")))
     };
-    let (c_it, c_steps, c_task, c_red) = (
+    let (c_it, c_steps, c_task, c_red, c_ret) = (
         col("iteration")?,
         col("env_steps")?,
         col("task")?,
         col("redundant_steps")?,
+        col("return")?,
     );
-    // (line, iteration, task, env steps, redundant steps) of every row.
+    // (line, iteration, task, env steps, redundant steps, return) of every row.
     let mut rows = Vec::new();
     for (n, line) in lines.enumerate() {
         let at = || format!("{origin}: line {}", n + 2);
@@ -102,7 +134,14 @@ pub fn parse_curves(text: &str, origin: &str) -> Result<Curves> {
                 .and_then(|s| s.parse::<usize>().ok())
                 .ok_or_else(|| Error::invalid(at(), "malformed row (iteration and task are whole numbers)"))
         };
-        rows.push((n + 2, whole(c_it)?, whole(c_task)?, num(c_steps)?, num(c_red)?));
+        rows.push((
+            n + 2,
+            whole(c_it)?,
+            whole(c_task)?,
+            num(c_steps)?,
+            num(c_red)?,
+            num(c_ret)?,
+        ));
     }
     let Some(n_tasks) = rows.iter().map(|r| r.2 + 1).max() else {
         return Err(Error::invalid(origin.to_string(), "no iterations"));
@@ -115,7 +154,8 @@ pub fn parse_curves(text: &str, origin: &str) -> Result<Curves> {
     }
     let mut env_steps = Vec::new();
     let mut redundant = vec![Vec::new(); n_tasks];
-    for (r, &(line, it, task, steps, red)) in rows.iter().enumerate() {
+    let mut returns = vec![Vec::new(); n_tasks];
+    for (r, &(line, it, task, steps, red, ret)) in rows.iter().enumerate() {
         let (want_it, want_task) = (r / n_tasks + 1, r % n_tasks);
         if (it, task) != (want_it, want_task) {
             return Err(Error::invalid(
@@ -129,6 +169,7 @@ pub fn parse_curves(text: &str, origin: &str) -> Result<Curves> {
             env_steps.push(steps);
         }
         redundant[task].push(red);
+        returns[task].push(ret);
     }
     if rows.len() % n_tasks != 0 {
         return Err(Error::invalid(
@@ -139,7 +180,11 @@ pub fn parse_curves(text: &str, origin: &str) -> Result<Curves> {
             ),
         ));
     }
-    Ok(Curves { env_steps, redundant })
+    Ok(Curves {
+        env_steps,
+        redundant,
+        returns,
+    })
 }
 
 /// Reads one run folder (`config.toml`, `run.toml` and `curves.csv`).
@@ -150,7 +195,11 @@ pub fn load_run(dir: &Path) -> Result<RunData> {
         identity,
     } = provenance::of_folder(dir)?;
     let path = dir.join("curves.csv");
-    let Curves { env_steps, redundant } = parse_curves(&read_text(&path)?, &path.display().to_string())?;
+    let Curves {
+        env_steps,
+        redundant,
+        returns,
+    } = parse_curves(&read_text(&path)?, &path.display().to_string())?;
     let name = dir.file_name().unwrap_or_default().to_string_lossy();
     Ok(RunData {
         dir: dir.to_path_buf(),
@@ -160,6 +209,7 @@ pub fn load_run(dir: &Path) -> Result<RunData> {
         identity,
         env_steps,
         redundant,
+        returns,
     })
 }
 
@@ -506,7 +556,7 @@ pub fn group(runs: &[RunData]) -> Groups {
         let n = g.iter().map(|r| r.env_steps.len()).min().unwrap_or(0);
         for r in g.iter_mut() {
             r.env_steps.truncate(n);
-            r.redundant.iter_mut().for_each(|t| t.truncate(n));
+            r.redundant.iter_mut().chain(&mut r.returns).for_each(|t| t.truncate(n));
         }
     }
     groups
@@ -539,12 +589,12 @@ pub fn summarize(groups: &Groups, threshold: f64) -> Vec<SummaryRow> {
         let n = runs[0].env_steps.len();
         let seed = 1000 + i as u64;
         let tail = |s: &[f64]| mean(&s[n.saturating_sub(10)..]);
-        let auc: Vec<f64> = runs.iter().map(|r| mean(&r.average())).collect();
-        let fin: Vec<f64> = runs.iter().map(|r| tail(&r.average())).collect();
+        let auc: Vec<f64> = runs.iter().map(|r| mean(&r.average(Metric::Redundant))).collect();
+        let fin: Vec<f64> = runs.iter().map(|r| tail(&r.average(Metric::Redundant))).collect();
         let hit: Vec<f64> = runs
             .iter()
             .filter_map(|r| {
-                moving_average(&r.average())
+                moving_average(&r.average(Metric::Redundant))
                     .iter()
                     .position(|&y| y <= threshold)
                     .map(|i| r.env_steps[i] / 1e6)
@@ -651,6 +701,8 @@ pub struct ReportOptions {
     pub settings_text: Option<String>,
     /// Warnings about the runs ([`Found::warnings`]), listed at the top of report.md.
     pub warnings: Vec<String>,
+    /// Reference runs to compare the returns with ([`reference`]).
+    pub reference: Option<reference::Reference>,
 }
 
 /// The map of a run: the checkpoint's copy, else the config's path.
@@ -719,7 +771,7 @@ fn write_report_into(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resu
     // figure per variant beyond that.
     stop_point("the report")?;
     if figures::curves_per_panel(&groups) <= PALETTE.len() {
-        figures::learning_curves(&groups, &out.join("curves"), &opts.title)?;
+        figures::learning_curves(&groups, Metric::Redundant, None, &out.join("curves"), &opts.title)?;
         files.push("curves.png".into());
         writeln!(md, "![learning curves](curves.png)\n").unwrap();
     } else {
@@ -728,7 +780,7 @@ fn write_report_into(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resu
             let of_variant: Vec<RunData> = runs.iter().filter(|r| &r.variant == v).cloned().collect();
             let title = format!("{}: {}", opts.title, v.as_deref().unwrap_or("no variant"));
             stop_point("the report")?;
-            figures::learning_curves(&group(&of_variant), &out.join(&name), &title)?;
+            figures::learning_curves(&group(&of_variant), Metric::Redundant, None, &out.join(&name), &title)?;
             writeln!(md, "![learning curves, {title}]({name}.png)\n").unwrap();
             files.push(format!("{name}.png"));
         }
@@ -739,6 +791,9 @@ fn write_report_into(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resu
         summary_md(&rows, opts.threshold)
     )
     .unwrap();
+    if let Some(r) = &opts.reference {
+        reference_section(&groups, r, opts, out, &mut md, &mut files)?;
+    }
     for v in &variants {
         stop_point("the report")?;
         let of_variant: Vec<&RunData> = runs.iter().filter(|r| &r.variant == v).collect();
@@ -763,6 +818,35 @@ fn write_report_into(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resu
     write_atomic(&out.join("report.md"), md.as_bytes())?;
     files.push("report.md".into());
     Ok(files)
+}
+
+/// The runs' returns against reference runs: the figure, `reference.csv` and a table.
+fn reference_section(
+    groups: &Groups,
+    r: &reference::Reference,
+    opts: &ReportOptions,
+    out: &Path,
+    md: &mut String,
+    files: &mut Vec<String>,
+) -> Result<()> {
+    stop_point("the report")?;
+    let title = format!("{}: mean return against {}", opts.title, r.label);
+    figures::learning_curves(groups, Metric::Return, Some(r), &out.join("returns"), &title)?;
+    let rows = reference::compare(groups, r);
+    write_atomic(&out.join("reference.csv"), reference::comparison_csv(&rows).as_bytes())?;
+    files.extend(["returns.png".to_string(), "reference.csv".to_string()]);
+    let inside = rows.iter().filter(|c| c.inside() == Some(true)).count();
+    let judged = rows.iter().filter(|c| c.inside().is_some()).count();
+    writeln!(
+        md,
+        "## Against {label}\n\nThe reference file `{path}` (hash {hash}) holds one run per method and E. Solid: the mean return over tasks of this report's runs (mean over seeds of the moving average, 95% bootstrap band); dashed: the reference runs, same moving average.\n\n![returns](returns.png)\n\nEach reference value against the 95% prediction interval of this report's seeds (mean ± t·sd·√(1 + 1/n), where one more seed falls 95% of the time): the mean return over the iterations shown and the cumulative env steps at the last of them (fewer: shorter episodes, learnt sooner). {inside} of {judged} inside; the numbers are in `reference.csv`.\n\n{}",
+        reference::comparison_md(&rows),
+        label = r.label,
+        path = r.path.display(),
+        hash = r.hash,
+    )
+    .unwrap();
+    Ok(())
 }
 
 /// File-name suffix of a variant's figures (none without variants).

@@ -104,3 +104,30 @@ pub fn spearman(xs: &[f64], ys: &[f64]) -> f64 {
     }
     sxy / (sxx * syy).sqrt()
 }
+
+/// The sample standard deviation (n - 1 in the denominator).
+pub fn std_dev(xs: &[f64]) -> f64 {
+    let m = mean(xs);
+    (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (xs.len() as f64 - 1.0)).sqrt()
+}
+
+/// The two-sided 95% quantile of Student's t with `df` degrees of freedom (df >= 1; the
+/// normal's 1.96 beyond 30).
+fn t95(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+    ];
+    T.get(df - 1).copied().unwrap_or(1.96)
+}
+
+/// Where one more draw from the population of `xs` falls 95% of the time, under normality:
+/// mean ± t(n - 1) · sd · √(1 + 1/n). None below two values.
+pub fn prediction_interval(xs: &[f64]) -> Option<(f64, f64)> {
+    let n = xs.len();
+    if n < 2 {
+        return None;
+    }
+    let half = t95(n - 1) * std_dev(xs) * (1.0 + 1.0 / n as f64).sqrt();
+    Some((mean(xs) - half, mean(xs) + half))
+}

@@ -4,7 +4,7 @@
 use super::common::repo;
 use sef::evaluate::{EvalStarts, evaluate};
 use sef::experiment::{self, ExperimentConfig, Shard};
-use sef::report::stats::{bootstrap, iqm, mean, moving_average};
+use sef::report::stats::{bootstrap, iqm, mean, moving_average, prediction_interval};
 use sef::{Backend, Method};
 
 #[test]
@@ -31,6 +31,11 @@ fn bootstrap_and_iqm_on_known_data() {
     let s = moving_average(&y);
     assert_eq!(s[10], mean(&y[5..15]));
     assert_eq!(s[0], mean(&y[0..5]));
+    // One more draw's 95% interval: mean ± t(n - 1) · sd · √(1 + 1/n); t(2) = 4.303.
+    let (lo, hi) = prediction_interval(&[1.0, 2.0, 3.0]).unwrap();
+    let half = 4.303 * (4.0f64 / 3.0).sqrt();
+    assert!((lo - (2.0 - half)).abs() < 1e-12 && (hi - (2.0 + half)).abs() < 1e-12);
+    assert_eq!(prediction_interval(&[1.0]), None);
 }
 
 fn tiny() -> ExperimentConfig {
@@ -544,4 +549,103 @@ zmap_scale = "both"
         ExperimentConfig::parse(&text.replace("[[0, 1], [1, 2]]", "[1, 3]"), "zm.toml", &repo("configs")).unwrap();
     assert_eq!(one.report.pair.0, vec![(1, 3)]);
     assert!(toml::to_string(&one).unwrap().contains("pair = [1, 3]"));
+}
+
+#[test]
+fn reports_set_reference_runs_against_the_seeds_prediction_interval() {
+    use sef::report::reference::Reference;
+    let dir = tempfile::tempdir().unwrap();
+    let (out, reference) = (dir.path().join("exp"), dir.path().join("reference.csv"));
+    let text = format!(
+        r#"
+name = "ref"
+map = "maps/map1.toml"
+methods = ["independent", "oracle"]
+rollouts = [2]
+seeds = [1, 2, 3]
+iterations = 20
+[train]
+hidden = [16]
+[report]
+reference = "{}"
+reference_label = "the logs"
+"#,
+        reference.display()
+    );
+    // Before the file exists, the experiment is refused before anything trains.
+    let err = ExperimentConfig::parse(&text, "ref.toml", &repo("configs")).unwrap_err();
+    assert!(err.to_string().contains("reference.csv"), "{err}");
+    // A placeholder that parses lets the grid run; the real reference is written after.
+    std::fs::write(
+        &reference,
+        "method,rollouts,iteration,env_steps,return\noracle,2,1,10,0.5\n",
+    )
+    .unwrap();
+    let cfg = ExperimentConfig::parse(&text, "ref.toml", &repo("configs")).unwrap();
+    experiment::run(&cfg, &out, 2, Shard::ALL, false).unwrap();
+    // The reference: oracle = seed 1's own curve (inside its seeds' interval), independent =
+    // seed 1's returns lowered by 2 and its steps halved (outside).
+    let curves = sef::report::parse_curves(
+        &std::fs::read_to_string(out.join("oracle-e2-s1/curves.csv")).unwrap(),
+        "curves.csv",
+    )
+    .unwrap();
+    let mut csv = String::from("# a comment\nmethod,rollouts,iteration,env_steps,return\n");
+    for (method, shift, scale) in [("oracle", 0.0, 1.0), ("independent", -2.0, 0.5)] {
+        for i in 0..20 {
+            let ret = mean(&curves.returns.iter().map(|t| t[i]).collect::<Vec<_>>());
+            csv += &format!("{method},2,{},{},{}\n", i + 1, curves.env_steps[i] * scale, ret + shift);
+        }
+    }
+    std::fs::write(&reference, &csv).unwrap();
+    let files = experiment::report(std::slice::from_ref(&out), &out).unwrap().files;
+    assert!(
+        files.contains(&"returns.png".to_string()) && out.join("returns.svg").is_file(),
+        "{files:?}"
+    );
+    // Per method: mean return over iterations 9-10 and 19-20, env steps at 10 and 20.
+    let table = std::fs::read_to_string(out.join("reference.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = table.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 8, "{table}");
+    for r in &rows {
+        let (lo, hi, value): (f64, f64, f64) = (r[9].parse().unwrap(), r[10].parse().unwrap(), r[11].parse().unwrap());
+        let inside = if r[0] == "oracle" { "yes" } else { "no" };
+        assert_eq!(
+            (r[12], (lo..=hi).contains(&value)),
+            (inside, inside == "yes"),
+            "{table}"
+        );
+        assert!(lo < hi && r[6] == "3", "{table}");
+    }
+    let spans: Vec<(&str, &str, &str)> = rows.iter().take(4).map(|r| (r[3], r[4], r[5])).collect();
+    assert_eq!(
+        spans,
+        [
+            ("mean return", "9", "10"),
+            ("env steps", "10", "10"),
+            ("mean return", "19", "20"),
+            ("env steps", "20", "20")
+        ]
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("## Against the logs") && md.contains("4 of 8 inside"),
+        "{md}"
+    );
+    // Bad references are refused with the line and what was expected.
+    for (bad, says) in [
+        (
+            "method,rollouts,iteration,env_steps,return\nz,2,1,1,0\nz,2,3,1,0\n",
+            "line 3",
+        ),
+        (
+            "method,rollouts,iteration,env_steps,return\nq,2,1,1,0\n",
+            "expected a method",
+        ),
+        ("method,rollouts,iteration,return\nz,2,1,0\n", "no column env_steps"),
+        ("method,rollouts,iteration,env_steps,return\nz,2,1,1,NaN\n", "finite"),
+    ] {
+        let err = Reference::parse(bad, "r.csv", "r").unwrap_err().to_string();
+        assert!(err.contains(says) && err.contains("r.csv"), "{err}");
+    }
 }
