@@ -80,6 +80,14 @@ def main(ROOT):
             cells = [fmt(boot([st.mean(avg(RETURNS[env][name(m, e, s)])[it - 10:it]) for s in SEEDS]), 3)
                      for m in ('independent', 'compound', 'oracle', 'z')]
             p(f"| {env} | {e} | {it} | " + " | ".join(cells) + " |")
+    # The authors' logged runs of environment 2 (one run per method and E; no compound).
+    logs = defaultdict(list)
+    for r in csv.DictReader(l for l in open(os.path.join(ROOT, '..', '..', 'configs', 'checks', 'authors-logs-map2.csv')) if not l.startswith('#')):
+        logs[(r['method'], int(r['rollouts']))].append(float(r['return']))
+    for e in (8, 16, 24):
+        for it in (500, 1000):
+            cells = [f"{st.mean(logs[(m, e)][it - 10:it]):.3f}" if (m, e) in logs else "-" for m in ('independent', 'compound', 'oracle', 'z')]
+            p(f"| the authors' logged runs (environment 2, one run each) | {e} | {it} | " + " | ".join(cells) + " |")
     p("")
     p("### C2: tasks stuck at the end (a task's mean redundant steps over iterations 991-1000 above 10), out of 10 seeds × tasks\n")
     p("| environment | E | independent | compound | oracle | z |")
@@ -114,23 +122,41 @@ def main(ROOT):
                 rc = (float(r['recall']), float(r['recall_lo']), float(r['recall_hi'])) if r['recall'] else None
                 p(f"| {env} | ({r['task_i']}, {r['task_j']}) | {r['iteration']} | {fmt(pr) if pr else '-'} | {float(r['oracle_share']):.2f} | {fmt(rc) if rc else '-'} |")
     p("")
-    abls = [('ablation-zc', ['z'], 'zc03', 'zc01'), ('ablation-variant', ['oracle', 'z'], 'c09', 'head'),
-            ('ablation-z-advantage', ['z'], 'sum', 'mean'), ('ablation-hidden', ['independent', 'oracle', 'z'], 'h256x256', 'h256'),
-            ('ablation-starts', ['independent', 'oracle', 'z'], 'seeded', 'table')]
-    p("### Ablations (environment 2, E = 8, 10 seeds; the default first; differences paired by seed, 95% CI)\n")
-    p("| ablation | method | AUC, default | AUC, other | AUC: other − default | final, default | final, other | final: other − default |")
-    p("|---|---|---|---|---|---|---|---|")
-    for exp, methods, dflt, other in abls:
+    abls = [('ablation-zc', ['z'], 'zc03', ['zc01']), ('ablation-variant', ['oracle', 'z'], 'c09', ['head']),
+            ('ablation-z-advantage', ['z'], 'sum', ['mean']), ('ablation-hidden', ['independent', 'oracle', 'z'], 'h256x256', ['h256']),
+            ('ablation-starts', ['independent', 'oracle', 'z'], 'seeded', ['table']),
+            ('ablation-hidden-variant', ['oracle', 'z'], 'h256x256-c09', ['h256x256-head', 'h256-c09', 'h256-head'])]
+    p("### Ablations (environment 2, E = 8, 16, 24, 10 seeds; against the default; differences paired by seed, 95% CI)\n")
+    p("| ablation | E | method | AUC, default | AUC, other | AUC: other − default | final, default | final, other | final: other − default |")
+    p("|---|---|---|---|---|---|---|---|---|")
+    ABL = {}
+    for exp, methods, dflt, others in abls:
         folder = os.path.join(ROOT, exp)
         if not os.path.isdir(folder): continue
-        runs = load(folder)
-        if not runs:  # the ablations' runs are not committed: regenerate them first
-            p(f"| {exp.removeprefix('ablation-')} | (no runs in {folder}) | | | | | | |")
+        runs = ABL[exp] = load(folder)
+        want = [name(m, e, s, v) for e in (8, 16, 24) for m in methods for v in [dflt] + others for s in SEEDS]
+        if any(w not in runs for w in want):  # the ablations' runs are not committed: regenerate them first
+            p(f"| {exp.removeprefix('ablation-')} | | (runs missing in {folder}) | | | | | | |")
+            ABL.pop(exp)
             continue
-        for m in methods:
-            ad = [auc(runs[name(m, 8, s, dflt)]) for s in SEEDS]; ao = [auc(runs[name(m, 8, s, other)]) for s in SEEDS]
-            fd = [final(runs[name(m, 8, s, dflt)]) for s in SEEDS]; fo = [final(runs[name(m, 8, s, other)]) for s in SEEDS]
-            p(f"| {exp.removeprefix('ablation-')}: {dflt} vs {other} | {m} | {fmt(boot(ad))} | {fmt(boot(ao))} | {fmt(boot([y - x for x, y in zip(ad, ao)], 5))} | {fmt(boot(fd))} | {fmt(boot(fo))} | {fmt(boot([y - x for x, y in zip(fd, fo)], 6))} |")
+        for e in (8, 16, 24):
+            for m in methods:
+                for other in others:
+                    ad = [auc(runs[name(m, e, s, dflt)]) for s in SEEDS]; ao = [auc(runs[name(m, e, s, other)]) for s in SEEDS]
+                    fd = [final(runs[name(m, e, s, dflt)]) for s in SEEDS]; fo = [final(runs[name(m, e, s, other)]) for s in SEEDS]
+                    p(f"| {exp.removeprefix('ablation-')}: {dflt} vs {other} | {e} | {m} | {fmt(boot(ad))} | {fmt(boot(ao))} | {fmt(boot([y - x for x, y in zip(ad, ao)], 5))} | {fmt(boot(fd))} | {fmt(boot(fo))} | {fmt(boot([y - x for x, y in zip(fd, fo)], 6))} |")
+    if 'ablation-hidden-variant' in ABL:
+        runs = ABL['ablation-hidden-variant']
+        p("")
+        p("### Hidden layers × policy-batch rule (environment 2): the HEAD rule's effect on AUC (head − c09, paired by seed) with one hidden layer and with two, and their difference (the interaction), 95% CI\n")
+        p("| E | method | head − c09, [256] | head − c09, [256, 256] | interaction: ([256]) − ([256, 256]) |")
+        p("|---|---|---|---|---|")
+        for e in (8, 16, 24):
+            for m in ('oracle', 'z'):
+                a = lambda v: [auc(runs[name(m, e, s, v)]) for s in SEEDS]
+                one = [y - x for x, y in zip(a('h256-c09'), a('h256-head'))]
+                two = [y - x for x, y in zip(a('h256x256-c09'), a('h256x256-head'))]
+                p(f"| {e} | {m} | {fmt(boot(one, 7))} | {fmt(boot(two, 8))} | {fmt(boot([x - y for x, y in zip(one, two)], 9))} |")
 
     def zshare_fraction(folder, e, it):
         res = defaultdict(list)

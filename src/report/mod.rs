@@ -836,13 +836,16 @@ fn reference_section(
     write_atomic(&out.join("reference.csv"), reference::comparison_csv(&rows).as_bytes())?;
     files.extend(["returns.png".to_string(), "reference.csv".to_string()]);
     let inside = rows.iter().filter(|c| c.inside() == Some(true)).count();
+    // Named from the report's folder (`out` is its staging folder, inside it), as the
+    // folder's experiment.toml names it: the same text from any working folder.
+    let path = crate::files::relative_to(&r.path, out.parent().unwrap_or(out));
     let judged = rows.iter().filter(|c| c.inside().is_some()).count();
     writeln!(
         md,
         "## Against {label}\n\nThe reference file `{path}` (hash {hash}) holds one run per method and E. Solid: the mean return over tasks of this report's runs (mean over seeds of the moving average, 95% bootstrap band); dashed: the reference runs, same moving average.\n\n![returns](returns.png)\n\nEach reference value against the 95% prediction interval of this report's seeds (mean ± t·sd·√(1 + 1/n), where one more seed falls 95% of the time): the mean return over the iterations shown and the cumulative env steps at the last of them (fewer: shorter episodes, learnt sooner). {inside} of {judged} inside; the numbers are in `reference.csv`.\n\n{}",
         reference::comparison_md(&rows),
         label = r.label,
-        path = r.path.display(),
+        path = path.display(),
         hash = r.hash,
     )
     .unwrap();
