@@ -649,3 +649,23 @@ reference_label = "the logs"
         assert!(err.contains(says) && err.contains("r.csv"), "{err}");
     }
 }
+
+#[test]
+fn every_shipped_experiment_config_parses() {
+    for dir in ["configs/paper", "configs/ablations", "configs/checks"] {
+        for e in std::fs::read_dir(repo(dir)).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                ExperimentConfig::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            }
+        }
+    }
+    // The authors' logged runs: independent, oracle and Z at E = 8, 16, 24, 1000 iterations each.
+    let logs = sef::report::reference::Reference::load(&repo("configs/checks/authors-logs-map2.csv"), "logs").unwrap();
+    assert_eq!(logs.runs.len(), 9);
+    assert!(
+        logs.runs
+            .values()
+            .all(|r| r.returns.len() == 1000 && r.env_steps.len() == 1000)
+    );
+}
