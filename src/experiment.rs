@@ -3,7 +3,7 @@
 //! resumed from their checkpoint, shardable over a cluster. Variants are named sets of
 //! train-config overrides (ablations: `[variants.zc01] z_c = 0.1`).
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -227,8 +227,37 @@ impl ExperimentConfig {
                 }
             }
         }
-        // A reference that does not read would stop the report after every run trained.
-        cfg.report.load_reference()?;
+        // A reference that does not read, or that has no run of the grid, would only show
+        // in the report, after every run trained.
+        if let Some(reference) = cfg.report.load_reference()? {
+            let grid: BTreeSet<(Method, usize)> = cfg
+                .methods
+                .iter()
+                .flat_map(|&m| cfg.rollouts.iter().map(move |&e| (m, e)))
+                .collect();
+            let held: Vec<String> = reference.runs.keys().map(|(m, e)| format!("{m} at E = {e}")).collect();
+            field(
+                "report.reference",
+                reference.runs.keys().any(|k| grid.contains(k)),
+                &format!(
+                    "a file with a run of one of the grid's methods × E at least; {} holds {}",
+                    reference.path.display(),
+                    held.join(", ")
+                ),
+            )?;
+        }
+        if let Some(label) = &cfg.report.reference_label {
+            field(
+                "report.reference_label",
+                cfg.report.reference.is_some(),
+                "`reference` too: the label names the reference runs",
+            )?;
+            field(
+                "report.reference_label",
+                !label.trim().is_empty() && !label.contains('\n'),
+                "a one-line, non-empty name",
+            )?;
+        }
         if cfg.methods.contains(&Method::Z) {
             for &(i, j) in &cfg.report.pair.0 {
                 field(
@@ -841,7 +870,13 @@ pub fn report(dirs: &[PathBuf], out: &Path) -> Result<Report> {
             settings_text.get_or_insert_with(|| toml::to_string(&record.settings).expect("records serialize"));
         }
     }
-    let reference = report_cfg.load_reference()?;
+    // A folder moved, or its reference file gone: the report without the comparison.
+    let reference = report_cfg.load_reference().unwrap_or_else(|e| {
+        found.warnings.push(format!(
+            "the reference runs that experiment.toml names ([report] reference) were not read, so the report does not compare with them: {e}"
+        ));
+        None
+    });
     let opts = ReportOptions {
         threshold: report_cfg.threshold,
         pairs: report_cfg.pair.0,

@@ -104,19 +104,23 @@ fn lines_for(groups: &Groups, rollouts: usize, col: usize, metric: Metric) -> Ve
     out
 }
 
-/// The reference runs of E = `rollouts` (mean return over tasks), with the same moving
-/// average as the report's runs, in their method's colour.
-fn reference_lines(reference: &Reference, rollouts: usize) -> Vec<Line> {
+/// The reference runs of E = `rollouts` whose method `groups` has there (mean return over
+/// tasks, with the same moving average as the report's runs, up to the runs' last
+/// iteration), in their method's colour.
+fn reference_lines(groups: &Groups, reference: &Reference, rollouts: usize) -> Vec<Line> {
     reference
         .runs
         .iter()
-        .filter(|((_, e), _)| *e == rollouts)
-        .map(|((method, _), run)| {
-            let y = moving_average(&run.returns);
+        .filter_map(|((method, e), run)| {
+            let runs = groups.iter().find(|((ge, gm, _), _)| ge == e && gm == method)?.1;
+            (*e == rollouts).then_some((method, run, runs[0].env_steps.len().min(run.returns.len())))
+        })
+        .map(|(method, run, n)| {
+            let y = moving_average(&run.returns[..n]);
             Line {
                 label: format!("{method}: {}", reference.label),
                 color: method_color(*method),
-                x: run.env_steps.iter().map(|s| s / 1e6).collect(),
+                x: run.env_steps[..n].iter().map(|s| s / 1e6).collect(),
                 lo: y.clone(),
                 hi: y.clone(),
                 y,
@@ -143,7 +147,14 @@ fn draw_curves<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, figure: &Curves
     let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
     let rollouts = rollouts_of(groups);
     let columns = panels.first().map_or(1, Vec::len);
-    let ys = || groups.values().flat_map(|g| g.iter().flat_map(|r| r.average(metric)));
+    // The runs' values and the reference runs' (which may lie beyond them).
+    let references = || panels.iter().flatten().flatten().filter(|l| l.dashed);
+    let ys = || {
+        groups
+            .values()
+            .flat_map(|g| g.iter().flat_map(|r| r.average(metric)))
+            .chain(references().flat_map(|l| l.y.iter().copied()))
+    };
     // Redundant steps from 0 (optimal); returns from their lowest up to their highest.
     let (y_min, y_max) = match metric {
         Metric::Redundant => (0.0, ys().fold(1.0f64, f64::max) * 1.05),
@@ -262,7 +273,7 @@ pub fn learning_curves(
             stop_point("the report")?;
             let mut lines = lines_for(groups, e, col, metric);
             if let (Some(reference), 0) = (reference, col) {
-                lines.extend(reference_lines(reference, e));
+                lines.extend(reference_lines(groups, reference, e));
             }
             row.push(lines);
         }

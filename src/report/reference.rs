@@ -45,20 +45,26 @@ impl Reference {
     /// ignored); then each run's rows, iterations 1, 2, ... in order. Errors name `origin`
     /// and the line.
     pub fn parse(text: &str, origin: &str, label: &str) -> Result<Reference> {
-        let mut lines = text
+        // A spreadsheet's "CSV UTF-8" starts with a byte-order mark.
+        let body = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut lines = body
             .lines()
             .enumerate()
-            .filter(|(_, l)| !l.starts_with('#') && !l.trim().is_empty());
-        let header: Vec<&str> = lines.next().map(|(_, l)| l.split(',').collect()).unwrap_or_default();
-        let col = |name: &str| {
-            header.iter().position(|h| h.trim() == name).ok_or_else(|| {
-                Error::invalid(
-                    origin.to_string(),
-                    format!(
-                        "no column {name}: expected a header naming method, rollouts, iteration, env_steps and return"
-                    ),
-                )
-            })
+            .filter(|(_, l)| !l.trim_start().starts_with('#') && !l.trim().is_empty());
+        let header: Vec<&str> = lines
+            .next()
+            .map(|(_, l)| l.split(',').map(str::trim).collect())
+            .unwrap_or_default();
+        let col = |name: &str| match header.iter().filter(|h| **h == name).count() {
+            1 => Ok(header.iter().position(|h| *h == name).expect("counted")),
+            0 => Err(Error::invalid(
+                origin.to_string(),
+                format!("no column {name}: expected a header naming method, rollouts, iteration, env_steps and return"),
+            )),
+            _ => Err(Error::invalid(
+                origin.to_string(),
+                format!("column {name} twice in the header"),
+            )),
         };
         let (c_method, c_e, c_it, c_steps, c_ret) = (
             col("method")?,
@@ -101,7 +107,17 @@ impl Reference {
                     ),
                 ));
             }
-            run.env_steps.push(num(c_steps, "env_steps")?);
+            let steps = num(c_steps, "env_steps")?;
+            let before = run.env_steps.last().copied().unwrap_or(0.0);
+            if steps < before {
+                return Err(Error::invalid(
+                    at(),
+                    format!(
+                        "env_steps {steps} after {before}: they count the transitions so far, from 0, and never decrease"
+                    ),
+                ));
+            }
+            run.env_steps.push(steps);
             run.returns.push(num(c_ret, "return")?);
         }
         if runs.is_empty() {

@@ -111,14 +111,18 @@ pub fn std_dev(xs: &[f64]) -> f64 {
     (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (xs.len() as f64 - 1.0)).sqrt()
 }
 
-/// The two-sided 95% quantile of Student's t with `df` degrees of freedom (df >= 1; the
-/// normal's 1.96 beyond 30).
+/// The two-sided 95% quantile of Student's t with `df` degrees of freedom (df >= 1): from
+/// the table to 30, beyond it the normal's with the first Cornish-Fisher term,
+/// z + (z³ + z) / (4 df), within 0.2% of the exact value.
 fn t95(df: usize) -> f64 {
     const T: [f64; 30] = [
         12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
     ];
-    T.get(df - 1).copied().unwrap_or(1.96)
+    let z: f64 = 1.959_964;
+    T.get(df - 1)
+        .copied()
+        .unwrap_or(z + (z.powi(3) + z) / (4.0 * df as f64))
 }
 
 /// Where one more draw from the population of `xs` falls 95% of the time, under normality:

@@ -590,7 +590,8 @@ reference_label = "the logs"
         "curves.csv",
     )
     .unwrap();
-    let mut csv = String::from("# a comment\nmethod,rollouts,iteration,env_steps,return\n");
+    // A byte-order mark and indented comments are read past.
+    let mut csv = String::from("\u{feff}# a comment\n  # another\nmethod,rollouts,iteration,env_steps,return\n");
     for (method, shift, scale) in [("oracle", 0.0, 1.0), ("independent", -2.0, 0.5)] {
         for i in 0..20 {
             let ret = mean(&curves.returns.iter().map(|t| t[i]).collect::<Vec<_>>());
@@ -632,8 +633,47 @@ reference_label = "the logs"
         md.contains("## Against the logs") && md.contains("4 of 8 inside"),
         "{md}"
     );
+    // A folder whose reference is gone still reports, without the comparison, and says why.
+    std::fs::remove_file(&reference).unwrap();
+    let report = experiment::report(std::slice::from_ref(&out), &out).unwrap();
+    assert!(
+        report
+            .warnings
+            .iter()
+            .any(|w| w.contains("[report] reference") && w.contains("reference.csv")),
+        "{:?}",
+        report.warnings
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(!md.contains("## Against") && md.contains("[report] reference"), "{md}");
+    // A reference with no run of the grid, or a label without a reference, is refused at once.
+    std::fs::write(
+        &reference,
+        "method,rollouts,iteration,env_steps,return\noracle,5,1,10,0.5\n",
+    )
+    .unwrap();
+    let err = ExperimentConfig::parse(&text, "ref.toml", &repo("configs"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("report.reference") && err.contains("oracle at E = 5"),
+        "{err}"
+    );
+    let unnamed = text.replace(&format!("reference = \"{}\"\n", reference.display()), "");
+    let err = ExperimentConfig::parse(&unnamed, "ref.toml", &repo("configs"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("report.reference_label"), "{err}");
     // Bad references are refused with the line and what was expected.
     for (bad, says) in [
+        (
+            "method,rollouts,iteration,env_steps,return\nz,2,1,5,0\nz,2,2,4,0\n",
+            "never decrease",
+        ),
+        (
+            "method,rollouts,iteration,env_steps,return,return\nz,2,1,1,0,0\n",
+            "twice",
+        ),
         (
             "method,rollouts,iteration,env_steps,return\nz,2,1,1,0\nz,2,3,1,0\n",
             "line 3",
