@@ -127,8 +127,8 @@ def main(ROOT):
             ('ablation-starts', ['independent', 'oracle', 'z'], 'seeded', ['table']),
             ('ablation-hidden-variant', ['oracle', 'z'], 'h256x256-c09', ['h256x256-head', 'h256-c09', 'h256-head'])]
     p("### Ablations (environment 2, E = 8, 16, 24, 10 seeds; against the default; differences paired by seed, 95% CI)\n")
-    p("| ablation | E | method | AUC, default | AUC, other | AUC: other − default | final, default | final, other | final: other − default |")
-    p("|---|---|---|---|---|---|---|---|---|")
+    p("| ablation | E | method | AUC, default | AUC, other | AUC: other − default | final: other − default |")
+    p("|---|---|---|---|---|---|---|")
     ABL = {}
     for exp, methods, dflt, others in abls:
         folder = os.path.join(ROOT, exp)
@@ -136,7 +136,7 @@ def main(ROOT):
         runs = ABL[exp] = load(folder)
         want = [name(m, e, s, v) for e in (8, 16, 24) for m in methods for v in [dflt] + others for s in SEEDS]
         if any(w not in runs for w in want):  # the ablations' runs are not committed: regenerate them first
-            p(f"| {exp.removeprefix('ablation-')} | | (runs missing in {folder}) | | | | | | |")
+            p(f"| {exp.removeprefix('ablation-')} | | (runs missing in {folder}) | | | | |")
             ABL.pop(exp)
             continue
         for e in (8, 16, 24):
@@ -144,19 +144,19 @@ def main(ROOT):
                 for other in others:
                     ad = [auc(runs[name(m, e, s, dflt)]) for s in SEEDS]; ao = [auc(runs[name(m, e, s, other)]) for s in SEEDS]
                     fd = [final(runs[name(m, e, s, dflt)]) for s in SEEDS]; fo = [final(runs[name(m, e, s, other)]) for s in SEEDS]
-                    p(f"| {exp.removeprefix('ablation-')}: {dflt} vs {other} | {e} | {m} | {fmt(boot(ad))} | {fmt(boot(ao))} | {fmt(boot([y - x for x, y in zip(ad, ao)], 5))} | {fmt(boot(fd))} | {fmt(boot(fo))} | {fmt(boot([y - x for x, y in zip(fd, fo)], 6))} |")
+                    p(f"| {exp.removeprefix('ablation-')}: {dflt} vs {other} | {e} | {m} | {fmt(boot(ad))} | {fmt(boot(ao))} | {fmt(boot([y - x for x, y in zip(ad, ao)], 5))} | {fmt(boot([y - x for x, y in zip(fd, fo)], 6))} |")
     if 'ablation-hidden-variant' in ABL:
         runs = ABL['ablation-hidden-variant']
         p("")
         p("### Hidden layers × policy-batch rule (environment 2): the HEAD rule's effect on AUC (head − c09, paired by seed) with one hidden layer and with two, and their difference (the interaction), 95% CI\n")
-        p("| E | method | head − c09, [256] | head − c09, [256, 256] | interaction: ([256]) − ([256, 256]) |")
-        p("|---|---|---|---|---|")
+        p("| E | method | head − c09, [256] | head − c09, [256, 256] | interaction: [256] − [256, 256] | AUC, [256] + head | AUC, [256, 256] + c09 (default) |")
+        p("|---|---|---|---|---|---|---|")
         for e in (8, 16, 24):
             for m in ('oracle', 'z'):
                 a = lambda v: [auc(runs[name(m, e, s, v)]) for s in SEEDS]
                 one = [y - x for x, y in zip(a('h256-c09'), a('h256-head'))]
                 two = [y - x for x, y in zip(a('h256x256-c09'), a('h256x256-head'))]
-                p(f"| {e} | {m} | {fmt(boot(one, 7))} | {fmt(boot(two, 8))} | {fmt(boot([x - y for x, y in zip(one, two)], 9))} |")
+                p(f"| {e} | {m} | {fmt(boot(one, 7))} | {fmt(boot(two, 8))} | {fmt(boot([x - y for x, y in zip(one, two)], 9))} | {fmt(boot(a('h256-head')))} | {fmt(boot(a('h256x256-c09')))} |")
 
     def zshare_fraction(folder, e, it):
         res = defaultdict(list)
