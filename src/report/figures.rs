@@ -111,9 +111,10 @@ fn reference_lines(groups: &Groups, reference: &Reference, rollouts: usize) -> V
     reference
         .runs
         .iter()
+        .filter(|((_, e), _)| *e == rollouts)
         .filter_map(|((method, e), run)| {
             let runs = groups.iter().find(|((ge, gm, _), _)| ge == e && gm == method)?.1;
-            (*e == rollouts).then_some((method, run, runs[0].env_steps.len().min(run.returns.len())))
+            Some((method, run, runs[0].env_steps.len().min(run.returns.len())))
         })
         .map(|(method, run, n)| {
             let y = moving_average(&run.returns[..n]);
