@@ -95,7 +95,10 @@ def test_resume_continues_bit_for_bit(in_repo, tmp_path):
 
 CHILD = textwrap.dedent(
     """
-    import sys, sef
+    import signal, sys, sef
+    # A process started in the background by a shell inherits SIGINT ignored, and Python then
+    # keeps it so: restore Python's own Ctrl-C, as an interactive session has it.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     def progress(f):
         print(f["iteration"], flush=True)
     try:
