@@ -255,11 +255,9 @@ pub fn comparison_md(rows: &[Comparison]) -> String {
         "| method | E | measure | iterations | sef: mean ± sd | sef: 95% prediction interval | reference | inside |\n|---|---|---|---|---|---|---|---|\n",
     );
     for c in rows {
-        let (d, unit) = match c.measure {
-            Measure::Return => (3, 1.0),
-            Measure::EnvSteps => (0, 1.0),
-        };
-        let f = |x: f64| format!("{:.d$}", x * unit);
+        // Returns to 3 decimals, env steps whole.
+        let d = if c.measure == Measure::Return { 3 } else { 0 };
+        let f = |x: f64| format!("{x:.d$}");
         let method = match &c.variant {
             Some(v) => format!("{} · {v}", c.method),
             None => c.method.to_string(),
