@@ -122,9 +122,9 @@ fn reference_lines(groups: &Groups, reference: &Reference, rollouts: usize) -> V
                 label: format!("{method}: {}", reference.label),
                 color: method_color(*method),
                 x: run.env_steps[..n].iter().map(|s| s / 1e6).collect(),
-                lo: y.clone(),
-                hi: y.clone(),
                 y,
+                lo: Vec::new(),
+                hi: Vec::new(),
                 dashed: true,
             }
         })

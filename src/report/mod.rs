@@ -792,7 +792,7 @@ fn write_report_into(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resu
     )
     .unwrap();
     if let Some(r) = &opts.reference {
-        reference_section(&groups, r, opts, out, &mut md, &mut files)?;
+        reference_section(&groups, &variants, r, opts, out, &mut md, &mut files)?;
     }
     for v in &variants {
         stop_point("the report")?;
@@ -823,6 +823,7 @@ fn write_report_into(runs: &[RunData], out: &Path, opts: &ReportOptions) -> Resu
 /// The runs' returns against reference runs: the figure, `reference.csv` and a table.
 fn reference_section(
     groups: &Groups,
+    variants: &[Option<String>],
     r: &reference::Reference,
     opts: &ReportOptions,
     out: &Path,
@@ -841,10 +842,7 @@ fn reference_section(
     )
     .unwrap();
     // The reference in its method's colour: one figure per variant where there are several.
-    let mut variants: Vec<Option<String>> = groups.keys().map(|k| k.2.clone()).collect();
-    variants.sort();
-    variants.dedup();
-    for v in &variants {
+    for v in variants {
         stop_point("the report")?;
         let of_variant: Groups = groups
             .iter()
