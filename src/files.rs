@@ -208,17 +208,34 @@ pub fn lock_folder(dir: &Path) -> Result<FolderLock> {
                 dir: dir.to_path_buf(),
             })
         }
-        Err(fs::TryLockError::WouldBlock) => {
-            let holder = fs::read_to_string(&path).unwrap_or_default();
-            let holder = holder.trim();
-            let holder = if holder.is_empty() { "unknown" } else { holder };
-            Err(Error::Busy(format!(
-                "{}: in use by another sef process (PID {holder}); wait for it to finish or stop it",
-                dir.display()
-            )))
-        }
+        Err(fs::TryLockError::WouldBlock) => Err(busy(dir, &path)),
         Err(fs::TryLockError::Error(e)) => Err(Error::io(&path, e)),
     }
+}
+
+/// Fails as [`lock_folder`] does when another process holds folder `dir`'s lock, writing
+/// nothing: for a command about to refuse the folder for another reason.
+pub fn check_not_busy(dir: &Path) -> Result<()> {
+    let path = dir.join(LOCK_FILE);
+    let Ok(file) = fs::File::open(&path) else {
+        return Ok(());
+    };
+    match file.try_lock_shared() {
+        Ok(()) => Ok(()),
+        Err(fs::TryLockError::WouldBlock) => Err(busy(dir, &path)),
+        Err(fs::TryLockError::Error(e)) => Err(Error::io(&path, e)),
+    }
+}
+
+/// The error of folder `dir` whose lock file `lock` another process holds, naming its PID.
+fn busy(dir: &Path, lock: &Path) -> Error {
+    let holder = fs::read_to_string(lock).unwrap_or_default();
+    let holder = holder.trim();
+    let holder = if holder.is_empty() { "unknown" } else { holder };
+    Error::Busy(format!(
+        "{}: in use by another sef process (PID {holder}); wait for it to finish or stop it",
+        dir.display()
+    ))
 }
 
 /// Writes `bytes` to `path` atomically (temp file, fsync, rename).

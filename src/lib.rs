@@ -19,6 +19,7 @@ pub mod evaluate;
 pub mod experiment;
 pub mod files;
 pub mod iteration;
+pub mod kind;
 pub mod losses;
 pub mod method;
 pub mod nets;

@@ -7,6 +7,7 @@ mod sef_tests {
     pub mod env;
     pub mod equivalence;
     pub mod experiments;
+    pub mod folders;
     pub mod fuzz;
     pub mod layout;
     pub mod learning;

@@ -5,7 +5,6 @@ use std::path::Path;
 
 use sef::env::{Map, Oracle, OracleSource, distance_fields};
 use sef::error::Result;
-use sef::files::create_dir;
 use sef::plot::{Colorbar, GridPanel, PALETTE, check_drawable, heat, save_grids};
 use sef::sharing::z::pairs;
 
@@ -120,7 +119,7 @@ fn goal_labels(map: &Map) -> Vec<(usize, String)> {
 /// regions beside the computed oracle) and `distance` (each task's distance field).
 pub fn pictures(map: &Map, out: &Path) -> Result<Vec<String>> {
     check_drawable(map)?;
-    create_dir(out)?;
+    sef::kind::claim(out, sef::kind::Kind::Pictures)?;
     let fields = distance_fields(map);
     let free = vec![plotters::style::WHITE; map.cells.len()];
     let mut written = Vec::new();

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use sef::Result;
 use sef::evaluate::greedy_action;
-use sef::files::create_dir;
+use sef::kind::{Kind, claim};
 use sef::losses::Layout;
 use sef::plot::{Colorbar, GridPanel, check_drawable, heat, save_grids};
 use sef::train::Run;
@@ -32,7 +32,7 @@ pub fn run(args: Args) -> Result<()> {
 /// probability, into `out/policy.png` and `.svg`.
 pub fn show_policy(run: &mut Run, out: &Path) -> Result<()> {
     check_drawable(&run.map)?;
-    create_dir(out)?;
+    claim(out, Kind::Pictures)?;
     let snapshot = run.agent.snapshot(Layout::PerRow)?;
     let panels: Vec<GridPanel> = snapshot
         .pi

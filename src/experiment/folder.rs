@@ -9,6 +9,7 @@ use super::grid::Cell;
 use crate::env::Map;
 use crate::error::{Error, Result, read_text};
 use crate::files::{create_dir, lock_file, lock_folder, normalize, relative_to, write_atomic};
+use crate::kind::{self, Kind};
 use crate::provenance::{EXPERIMENT_RECORD, ExperimentRecord, Identity, changed_keys};
 
 /// The record of what `cfg`'s grid holds ([`ExperimentRecord`]): every cell's identity.
@@ -46,19 +47,15 @@ pub fn record(cfg: &ExperimentConfig) -> Result<ExperimentRecord> {
 /// Several processes may bind at once (shards of one array): the check and the write are one
 /// step under a lock, so the first writer wins and the others check against it.
 pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
-    if out.join("config.toml").is_file() || out.join("meta.json").is_file() {
-        return Err(Error::invalid(
-            out.display().to_string(),
-            "holds a run (or a checkpoint), not an experiment; an experiment writes into a folder of its own: choose another --out",
-        ));
-    }
-    create_dir(out)?;
+    kind::check(out, Kind::Experiment)?;
     let new = record(cfg)?;
+    create_dir(out)?;
     let _lock = lock_file(&out.join(CELLS_LOCK))?;
     let old = ExperimentRecord::load(out)?;
     let exp_path = out.join("experiment.toml");
     let folder = out.display();
     let Some(mut merged) = old else {
+        kind::mark(out, Kind::Experiment)?;
         write_atomic(&exp_path, held_text(cfg, out).as_bytes())?;
         return write_atomic(&out.join(EXPERIMENT_RECORD), new.to_toml().as_bytes());
     };
@@ -149,6 +146,7 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     };
     merged.grid = union.cells().iter().map(Cell::name).collect();
     if merged != before || held.as_ref() != Some(&union) {
+        kind::mark(out, Kind::Experiment)?;
         write_atomic(&exp_path, held_text(&union, out).as_bytes())?;
         write_atomic(&out.join(EXPERIMENT_RECORD), merged.to_toml().as_bytes())?;
     }
@@ -169,8 +167,10 @@ fn held_text(cfg: &ExperimentConfig, out: &Path) -> String {
 }
 
 /// Moves experiment folder `out` aside (`--force`) unless another process works in it: its
-/// records' lock and every cell's are taken first, and held while it moves.
+/// records' lock and every cell's are taken first, and held while it moves. A folder of
+/// another kind is refused ([`kind::check`]): `--force` moves only an experiment.
 pub fn move_aside(out: &Path) -> Result<PathBuf> {
+    kind::check(out, Kind::Experiment)?;
     let _records = lock_file(&out.join(CELLS_LOCK))?;
     let mut cells = Vec::new();
     for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))?.flatten() {

@@ -7,6 +7,7 @@ use super::config::ReportConfig;
 use super::folder::read_held;
 use super::grid::Cell;
 use crate::error::{Result, read_text};
+use crate::kind::{self, Kind};
 use crate::provenance::{ExperimentRecord, Identity, changed_keys};
 use crate::report::{ReportOptions, find_runs, write_report};
 use crate::stop::Stop;
@@ -18,8 +19,15 @@ pub struct Report {
     pub warnings: Vec<String>,
 }
 
-/// The report of an experiment folder (and any more folders, e.g. other shards').
+/// The report of an experiment folder (and any more folders, e.g. other shards'), into one
+/// of them (its own report) or into a folder of reports ([`Kind::Report`]: new, empty or an
+/// earlier report's; any other kind is refused before anything is read or written).
 pub fn report(dirs: &[PathBuf], out: &Path, stop: &Stop) -> Result<Report> {
+    let own = |d: &PathBuf| d == out || std::fs::canonicalize(d).ok() == std::fs::canonicalize(out).ok();
+    let into_input = out.is_dir() && dirs.iter().any(own);
+    if !into_input {
+        kind::check(out, Kind::Report)?;
+    }
     let mut found = find_runs(dirs, stop)?;
     let exp = dirs.iter().map(|d| d.join("experiment.toml")).find(|p| p.is_file());
     let (title, config_text, report_cfg) = match &exp {

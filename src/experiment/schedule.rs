@@ -138,6 +138,7 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progre
 /// it locks first ([`Error::Busy`] if another process holds it). A run there must be the
 /// cell's own: one retrained by hand with other settings is refused, naming the keys.
 fn run_cell(cfg: &ExperimentConfig, cell: &Cell, dir: &Path, bar: &ProgressBar, stop: &Stop) -> Result<()> {
+    crate::kind::claim_cell(dir)?;
     let folder = lock_folder(dir)?;
     let config = cfg.train_config(cell, &cfg.name)?;
     let mut run = if checkpoint::resolve(dir).is_ok() {

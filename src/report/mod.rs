@@ -23,6 +23,7 @@ use std::path::Path;
 use crate::env::Map;
 use crate::error::{Error, Result, read_text};
 use crate::files::{Staged, create_dir, write_atomic};
+use crate::kind::{self, Held, Kind};
 use crate::stop::Stop;
 pub use groups::{Groups, group};
 pub use runs::{Found, Metric, RunData, find_runs, load_run};
@@ -71,21 +72,24 @@ pub fn run_map(run: &RunData) -> Result<Map> {
     }
 }
 
-/// Writes the whole report into `out`; returns the files written.
-/// Every file is written into a folder staged inside `out` and moved into place at the end
+/// Writes the whole report into `out`, a folder its caller has checked may hold it
+/// ([`crate::kind`]; a new one becomes a report's folder); returns the files written. Every file is written into a folder staged inside `out` and moved into place at the end
 /// (each move atomic, all within milliseconds), so a report stopped or killed while it draws
 /// leaves the previous report whole, not a mix of old and new files.
 pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions, stop: &Stop) -> Result<Vec<String>> {
-    if out.join("meta.json").is_file() {
-        return Err(Error::invalid(
-            out.display().to_string(),
-            "is a checkpoint folder, which the run's next save replaces: write the report elsewhere",
-        ));
-    }
+    // A new folder becomes a report's: its record is staged with the files and lands first.
+    let record = kind::held(out)? == Held::Nothing;
     create_dir(out)?;
     let staged = Staged::beside(&out.join("report"))?;
+    if record {
+        kind::mark(staged.path(), Kind::Report)?;
+    }
     let files = write_report_into(runs, staged.path(), opts, stop)?;
     remove_stale(out, &files)?;
+    if record {
+        let to = out.join(kind::RECORD);
+        std::fs::rename(staged.path().join(kind::RECORD), &to).map_err(|e| Error::io(&to, e))?;
+    }
     for f in &files {
         let from = staged.path().join(f);
         std::fs::rename(&from, out.join(f)).map_err(|e| Error::io(&out.join(f), e))?;

@@ -24,6 +24,7 @@ use crate::env::Map;
 use crate::env::StartTable;
 use crate::error::{Error, Result, read_text};
 use crate::files::{Staged, create_dir, fingerprint, previous, replace_dir, swap_dir, write_atomic};
+use crate::kind::{self, Kind};
 use crate::method::Method;
 use crate::provenance::RUN_RECORD;
 use crate::stop::Stop;
@@ -142,32 +143,13 @@ pub fn save(run: &Run, dir: &Path) -> Result<()> {
 /// exported one included, or other files) is refused. Staged beside `out` and moved into
 /// place, so an interrupted export leaves `out` as it was.
 pub fn export(run: &Run, out: &Path, stop: &Stop) -> Result<()> {
-    if out.exists() {
-        let entries: Vec<String> = std::fs::read_dir(out)
-            .map_err(|e| Error::io(out, e))?
-            .filter_map(|e| e.ok())
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .collect();
-        if !entries.is_empty() && !is_export(out, &entries) {
-            let what =
-                if entries.iter().any(|e| e == CurveRow::<f32>::FILE) || resolve(out).is_ok_and(|c| is_training(&c)) {
-                    "holds a run"
-                } else {
-                    "holds files that are not a model export"
-                };
-            return Err(Error::invalid(
-                out.display().to_string(),
-                format!(
-                    "{what}; an export writes only into a new or empty folder or over an earlier export: choose another --out"
-                ),
-            ));
-        }
-    }
+    kind::check(out, Kind::Export)?;
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         create_dir(parent)?;
     }
     let staged = Staged::beside(out)?;
     let dir = staged.path();
+    kind::mark(dir, Kind::Export)?;
     create_dir(&dir.join("checkpoint"))?;
     let (meta, data) = files(run, false);
     write_files(with_meta(meta, data), &dir.join("checkpoint"))?;
@@ -176,15 +158,6 @@ pub fn export(run: &Run, out: &Path, stop: &Stop) -> Result<()> {
     // The last point to stop: the staged folder goes as it drops, `out` stays as it was.
     stop.point("the export")?;
     swap_dir(staged, out)
-}
-
-/// Whether folder `dir`, holding `entries`, is a model export: a config, a record and a
-/// checkpoint without optimizer state, nothing else.
-fn is_export(dir: &Path, entries: &[String]) -> bool {
-    entries
-        .iter()
-        .all(|e| ["config.toml", RUN_RECORD, "checkpoint"].contains(&e.as_str()))
-        && resolve(dir).is_ok_and(|c| !is_training(&c))
 }
 
 /// Whether the checkpoint in `dir` holds optimizer state (a training checkpoint).

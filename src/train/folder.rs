@@ -7,37 +7,38 @@ use super::{Run, checkpoint};
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
-use crate::files::{FolderLock, LOCK_FILE, lock_folder, move_aside, shell_quoted};
+use crate::files::{FolderLock, LOCK_FILE, check_not_busy, lock_folder, move_aside, shell_quoted};
+use crate::kind::{self, Kind};
 use crate::provenance::{Identity, RUN_RECORD, RunRecord, changed_keys};
 
-/// Makes `out` ready for a fresh run and locks it. A folder that holds a run (its config or
-/// a checkpoint) is refused, with the command that continues it, unless `force`, which moves
-/// that run aside to `out.old-K` (nothing is deleted) and says where it went.
+/// Makes `out` ready for a fresh run and locks it. It must be new, empty or a run's folder
+/// ([`kind::check`]: any other kind is refused before anything is written). A folder that
+/// holds a run (its config or a checkpoint) is refused, with the command that continues it,
+/// unless `force`, which moves that run aside to `out.old-K` (nothing is deleted) and says
+/// where it went.
 pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<(FolderLock, Option<PathBuf>)> {
-    let lock = lock_folder(out)?;
+    kind::check(out, Kind::Run)?;
     let holds_run = out.join("config.toml").exists() || checkpoint::resolve(out).is_ok();
     if !holds_run {
-        return Ok((lock, None));
+        kind::mark(out, Kind::Run)?;
+        return Ok((lock_folder(out)?, None));
     }
-    let d = out.display();
     if !force {
-        let export = checkpoint::resolve(out).is_ok_and(|c| !checkpoint::is_training(&c));
-        let how = if export {
-            "holds a model export, which cannot resume training; choose another --out".to_string()
-        } else {
-            format!(
-                "holds a run already; continue it with `sef train --resume {}`",
-                shell_quoted(out)
-            )
-        };
+        // Refused without the lock, which would write its holder into the folder.
+        check_not_busy(out)?;
         return Err(Error::invalid(
-            d.to_string(),
-            format!("{how}, or add --force to move it aside and start afresh"),
+            out.display().to_string(),
+            format!(
+                "holds a run already; continue it with `sef train --resume {}`, or add --force to move it aside and start afresh",
+                shell_quoted(out)
+            ),
         ));
     }
     // Renamed with its lock: the fresh run makes and locks a new folder.
+    let lock = lock_folder(out)?;
     let aside = move_aside(out)?;
     drop(lock);
+    kind::mark(out, Kind::Run)?;
     Ok((lock_folder(out)?, Some(aside)))
 }
 
@@ -70,7 +71,8 @@ pub fn fresh(config: TrainConfig, out: &Path, force: bool) -> Result<(Run, Folde
 /// naming the keys: a run continues only with the settings it was trained with.
 pub fn resume(dir: &Path, iterations: Option<usize>, backend: Option<Backend>) -> Result<(Run, FolderLock)> {
     // Refused before the lock, which makes the folder and its lock file: a refused resume
-    // leaves nothing behind (a folder with no checkpoint, a model export).
+    // leaves nothing behind (a folder of another kind, with no checkpoint, a model export).
+    kind::check_continuing(dir, Kind::Run)?;
     let held = match checkpoint::resolve(dir) {
         Ok(held) => held,
         // A run another process has just started has its lock but no checkpoint yet: busy.

@@ -265,6 +265,8 @@ impl Run {
     /// ([`on_busy_pool`]): train one run per pool. Once `stop` is tripped the run saves
     /// after its current iteration and returns [`Error::Interrupted`].
     pub fn train(&mut self, out: &Path, stop: &Stop, on_iteration: OnIteration) -> Result<()> {
+        crate::kind::check_continuing(out, crate::kind::Kind::Run)?;
+        crate::kind::mark(out, crate::kind::Kind::Run)?;
         let folder = lock_folder(out)?;
         self.train_in(&folder, stop, on_iteration)
     }

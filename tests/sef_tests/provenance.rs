@@ -467,9 +467,12 @@ fn export_writes_only_into_a_new_folder_or_over_an_export() {
     }
     let before = read(&run.join("checkpoint/meta.json"));
     for (target, why) in [
-        (&run, "holds a run"),
-        (&run.join("checkpoint").to_path_buf(), "holds a run"),
-        (&other, "holds a run"),
+        (&run, "holds a training run, not a model export"),
+        (
+            &run.join("checkpoint").to_path_buf(),
+            "holds a run's checkpoint, not a model export",
+        ),
+        (&other, "holds a training run, not a model export"),
     ] {
         let o = sef(&["export", "--checkpoint", path(&run), "--out", path(target)]);
         assert_eq!(o.status.code(), Some(1), "{}", output_text(&o));
@@ -493,7 +496,7 @@ fn export_writes_only_into_a_new_folder_or_over_an_export() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert_eq!(names, ["checkpoint", "config.toml", "run.toml"]);
+    assert_eq!(names, [".sef-folder", "checkpoint", "config.toml", "run.toml"]);
     assert_eq!(read(&model.join("run.toml")), read(&other.join("run.toml")));
     let leftovers: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
@@ -511,7 +514,9 @@ fn a_cell_another_process_trains_is_left_to_it_and_said() {
         seeds: vec![1, 2],
         ..small("").unwrap()
     };
-    // This process holds seed 2's folder, as another sef would while training it.
+    // This process holds seed 2's folder, as another sef (a shard that bound the folder
+    // first) would while training it.
+    sef::kind::mark(&out, sef::kind::Kind::Experiment).unwrap();
     let held = sef::files::lock_folder(&out.join("z-e2-s2")).unwrap();
     let err = run_all(&cfg, &out).unwrap_err();
     assert!(matches!(err, sef::Error::Busy(_)), "{err}");
@@ -601,7 +606,7 @@ fn an_experiment_folder_never_comes_to_hold_a_mix() {
     let err = run_all(&small("").unwrap(), &out.join("z-e2-s1"))
         .unwrap_err()
         .to_string();
-    assert!(err.contains("holds a run"), "{err}");
+    assert!(err.contains("holds a training run, not an experiment"), "{err}");
     // --force refuses while another process trains a cell (held here), and leaves it.
     let held_cell = sef::files::lock_folder(&out.join("z-e2-s1")).unwrap();
     let err = experiment::move_aside(&out).unwrap_err();
@@ -663,7 +668,7 @@ fn a_report_says_what_it_cut_what_is_not_the_experiment_and_what_was_edited() {
     )
     .unwrap_err()
     .to_string();
-    assert!(err.contains("is a checkpoint folder"), "{err}");
+    assert!(err.contains("holds a run's checkpoint, not a report"), "{err}");
 }
 
 #[test]

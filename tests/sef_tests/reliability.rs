@@ -1076,7 +1076,7 @@ fn a_refused_resume_leaves_nothing_behind() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(
-        text(&o).contains("is a model export without optimizer state"),
+        text(&o).contains("holds a model export, not a training run"),
         "{}",
         text(&o)
     );
