@@ -233,6 +233,108 @@ impl ExperimentRecord {
     }
 }
 
+/// An experiment folder's record as its runs have it ([`ExperimentRecord::load_checked`]).
+#[derive(Clone, Debug)]
+pub struct CheckedRecord {
+    /// The record, with every cell that disagreed with itself (edited by hand) replaced by
+    /// what the run in its folder records.
+    pub record: ExperimentRecord,
+    /// What was edited, for the reader: empty when the record is as sef wrote it.
+    pub edits: Vec<String>,
+}
+
+impl ExperimentRecord {
+    /// Reads `dir/cells.toml` (if any) and checks each cell against itself: its name is the
+    /// folder name its method, E, variant and seed give, its id the fingerprint of its
+    /// settings. A cell that is not was edited by hand; the runs' own records are the truth,
+    /// so it is replaced by what the run in its folder records, and the edit is named key by
+    /// key (cells.toml's value -> the run's), each distinct change once with the cells it
+    /// touches. A cell retrained by hand (a record intact, a run of other settings in its
+    /// folder) is no edit of the record: the report refuses it ([`crate::report::admit`]).
+    pub fn load_checked(dir: &Path) -> Result<Option<CheckedRecord>> {
+        let Some(original) = Self::load(dir)? else {
+            return Ok(None);
+        };
+        let mut record = original.clone();
+        let mut changes: BTreeMap<Vec<String>, Vec<String>> = BTreeMap::new();
+        let mut runless = Vec::new();
+        for (name, cell) in &original.cells {
+            let name = name.clone();
+            let variant = Some(cell.settings.as_str()).filter(|v| !v.is_empty());
+            let named = crate::runs::run_name(cell.method, variant, cell.rollouts, cell.seed);
+            let recorded = original.cell_settings(&name);
+            let intact = recorded
+                .as_ref()
+                .is_some_and(|s| fingerprint(toml::to_string(s).expect("tables serialize").as_bytes()) == cell.id);
+            if name == named && intact {
+                continue;
+            }
+            // The run in the folder its keys name, else in the one the record names.
+            let found = [&named, &name]
+                .into_iter()
+                .find(|n| dir.join(n).join(RUN_RECORD).is_file())
+                .and_then(|n| of_folder(&dir.join(n)).ok().map(|run| (n, run)));
+            let Some((folder, run)) = found else {
+                runless.push(name);
+                continue;
+            };
+            // The run's variant is in its folder's name, as a report reads it.
+            let c = &run.config;
+            let truly_variant = crate::runs::variant_of(folder, c.method, c.rollouts, c.seed).unwrap_or_default();
+            let truly = folder.clone();
+            let mut keys = match &recorded {
+                Some(recorded) => changed_keys(recorded, &run.identity.settings),
+                None => {
+                    let shown = |v: &str| {
+                        if v.is_empty() {
+                            "(none)".to_string()
+                        } else {
+                            format!("`{v}`")
+                        }
+                    };
+                    vec![format!(
+                        "settings: {} (no such variant in the record) -> {}",
+                        shown(&cell.settings),
+                        shown(&truly_variant)
+                    )]
+                }
+            };
+            if name != truly {
+                keys.insert(0, format!("name: {name} -> {truly}"));
+            }
+            if keys.is_empty() {
+                keys.push(format!("id: {} -> {}", cell.id, run.identity.id));
+            }
+            record.cells.remove(&name);
+            record.insert(truly.clone(), &truly_variant, c, &run.identity);
+            changes.entry(keys).or_default().push(truly);
+        }
+        let path = dir.join(EXPERIMENT_RECORD);
+        let mut edits: Vec<String> = changes
+            .into_iter()
+            .map(|(keys, cells)| {
+                let cells = match cells.len() {
+                    1 => format!("cell {}", cells[0]),
+                    n => format!("{n} cells, e.g. {}", cells[0]),
+                };
+                format!(
+                    "{} was edited by hand: it does not describe the runs it records, whose own records (run.toml) are read instead: {} ({cells}; cells.toml's value -> the runs')",
+                    path.display(),
+                    keys.join(", "),
+                )
+            })
+            .collect();
+        if !runless.is_empty() {
+            edits.push(format!(
+                "{} disagrees with itself (edited by hand?) for cells whose folders hold no run to read instead: {}",
+                path.display(),
+                runless.join(", ")
+            ));
+        }
+        Ok(Some(CheckedRecord { record, edits }))
+    }
+}
+
 /// A run folder as its files describe it: its config, its record (`run.toml`, or for a run
 /// written before sef recorded one, made from the map and start table its checkpoint holds,
 /// else from the files its config names) and its identity.

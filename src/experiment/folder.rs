@@ -51,7 +51,18 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     let new = record(cfg)?;
     create_dir(out)?;
     let _lock = lock_file(&out.join(CELLS_LOCK))?;
-    let old = ExperimentRecord::load(out)?;
+    let old = match ExperimentRecord::load_checked(out)? {
+        Some(checked) if !checked.edits.is_empty() => {
+            return Err(Error::invalid(
+                out.display().to_string(),
+                format!(
+                    "{}; undo the edit before running into this folder, or add --force to move it aside and start afresh",
+                    checked.edits.join("; ")
+                ),
+            ));
+        }
+        checked => checked.map(|c| c.record),
+    };
     let exp_path = out.join("experiment.toml");
     let folder = out.display();
     let Some(mut merged) = old else {

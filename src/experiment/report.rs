@@ -8,7 +8,7 @@ use super::folder::read_held;
 use super::grid::Cell;
 use crate::error::{Result, read_text};
 use crate::kind::{self, Kind};
-use crate::provenance::{ExperimentRecord, Identity, changed_keys};
+use crate::provenance::{CheckedRecord, ExperimentRecord, Identity, changed_keys};
 use crate::report::{ReportOptions, find_runs, write_report};
 use crate::stop::Stop;
 
@@ -44,7 +44,7 @@ pub fn report(dirs: &[PathBuf], out: &Path, stop: &Stop) -> Result<Report> {
     };
     let mut settings_text = None;
     for d in dirs {
-        if let Some(record) = ExperimentRecord::load(d)? {
+        if let Some(CheckedRecord { record, .. }) = ExperimentRecord::load_checked(d)? {
             found.warnings.extend(held_disagrees(d, &record));
             settings_text.get_or_insert_with(|| toml::to_string(&record.settings).expect("records serialize"));
         }
@@ -117,7 +117,7 @@ fn held_disagrees(dir: &Path, record: &ExperimentRecord) -> Vec<String> {
         return Vec::new();
     }
     vec![format!(
-        "{} does not describe the runs its cells.toml records ({}): edited by hand? report.md quotes both; the runs' settings are those of cells.toml",
+        "{} does not describe the runs it holds ({}; the runs' value -> experiment.toml's): edited by hand? report.md quotes both; the runs' settings are those of their own records",
         path.display(),
         differ.join(", ")
     )]

@@ -41,12 +41,14 @@ pub fn admit(dirs: &[PathBuf], names: &str, runs: Vec<RunData>, warnings: &mut V
         ));
     }
     // Runs in an experiment folder are checked against its record before anything is
-    // merged, so a cell retrained by hand is named as such.
+    // merged, so a cell retrained by hand is named as such; a record edited by hand is read
+    // as its runs have it, and the edit named.
     let mut records = Vec::new();
     for d in dirs {
-        if let Some(record) = ExperimentRecord::load(d)? {
+        if let Some(checked) = ExperimentRecord::load_checked(d)? {
+            warnings.extend(checked.edits);
             let root = std::fs::canonicalize(d).map_err(|e| Error::io(d, e))?;
-            records.push((d.clone(), root, record));
+            records.push((d.clone(), root, checked.record));
         }
     }
     let recorded = as_recorded(&runs, &records, warnings)?;

@@ -182,7 +182,7 @@ fn write_report_into(runs: &[RunData], out: &Path, opts: &ReportOptions, stop: &
         writeln!(md, "## Configuration\n\n```toml\n{}\n```\n", cfg.trim_end()).unwrap();
     }
     if let Some(settings) = &opts.settings_text {
-        writeln!(md, "## The runs' settings (cells.toml)\n\nWhat every run of each variant was trained with, resolved (map and start table by content hash); the cells' own method, E and seed aside.\n\n```toml\n{}\n```\n", settings.trim_end()).unwrap();
+        writeln!(md, "## The runs' settings\n\nWhat every run of each variant was trained with, as the runs' own records (run.toml) give it, resolved (map and start table by content hash); the cells' own method, E and seed aside.\n\n```toml\n{}\n```\n", settings.trim_end()).unwrap();
     }
     writeln!(
         md,

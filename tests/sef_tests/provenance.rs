@@ -659,7 +659,7 @@ fn a_report_says_what_it_cut_what_is_not_the_experiment_and_what_was_edited() {
         "{:?}",
         report.warnings
     );
-    assert!(read(&out.join("report.md")).contains("## The runs' settings (cells.toml)"));
+    assert!(read(&out.join("report.md")).contains("## The runs' settings\n"));
     // Never into a checkpoint folder, which the next save replaces.
     let err = experiment::report(
         std::slice::from_ref(&out),
@@ -746,4 +746,48 @@ fn two_variants_of_the_same_settings_are_refused_when_the_config_is_read() {
         .to_string();
     assert!(err.contains("the same settings as [variants.a]"), "{err}");
     assert!(small("[variants.a]\nz_c = 0.1\n[variants.b]\nz_c = 0.2\n").is_ok());
+}
+
+#[test]
+fn a_hand_edited_cells_toml_is_named_key_by_key_and_the_runs_own_records_are_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("exp");
+    let cfg = ExperimentConfig {
+        seeds: vec![1, 2],
+        ..small("").unwrap()
+    };
+    run_all(&cfg, &exp).unwrap();
+    let cells = exp.join("cells.toml");
+    let intact = read(&cells);
+    let id = sef::provenance::ExperimentRecord::load(&exp).unwrap().unwrap().cells["z-e2-s2"].id.clone();
+    // (the edit, what the report and the refusal must name: cells.toml's value -> the runs')
+    for (edited, named) in [
+        (intact.replace("lr_policy = 0.005", "lr_policy = 0.5"), "lr_policy: 0.5 -> 0.005 (2 cells"),
+        (intact.replace("hidden = [16]", "hidden = [64]"), "hidden: [64] -> [16] (2 cells"),
+        (intact.replace(&id, "0000000000000000"), &*format!("id: 0000000000000000 -> {id} (cell z-e2-s2")),
+        (intact.replace("[cells.z-e2-s1]", "[cells.z-e2-s9]"), "name: z-e2-s9 -> z-e2-s1 (cell z-e2-s1"),
+        (intact.replacen("seed = 2", "seed = 5", 1), "seed: 5 -> 2 (cell z-e2-s2"),
+    ] {
+        assert_ne!(edited, intact);
+        std::fs::write(&cells, &edited).unwrap();
+        let report = experiment::report(std::slice::from_ref(&exp), &exp, &sef::Stop::new()).unwrap();
+        assert!(
+            warned(&report, &["cells.toml was edited by hand", named]),
+            "{named}: {:?}",
+            report.warnings
+        );
+        // experiment.toml is not blamed, no cell is called missing, and report.md quotes the
+        // settings the runs have.
+        assert!(!warned(&report, &["experiment.toml"]), "{:?}", report.warnings);
+        assert!(!warned(&report, &["incomplete"]), "{:?}", report.warnings);
+        let md = read(&exp.join("report.md"));
+        let settings = md.split("## The runs' settings").nth(1).unwrap();
+        assert!(settings.contains("lr_policy = 0.005") && settings.contains("hidden = [16]"), "{settings}");
+        // A rerun into the folder is refused, naming the same edit, and changes nothing.
+        let err = run_all(&cfg, &exp).unwrap_err().to_string();
+        assert!(err.contains(named) && err.contains("undo the edit"), "{err}");
+        assert_eq!(read(&cells), edited);
+    }
+    std::fs::write(&cells, &intact).unwrap();
+    assert!(run_all(&cfg, &exp).unwrap().done.is_empty());
 }
