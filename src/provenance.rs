@@ -250,7 +250,7 @@ impl ExperimentRecord {
     /// so it is replaced by what the run in its folder records, and the edit is named key by
     /// key (cells.toml's value -> the run's), each distinct change once with the cells it
     /// touches. A cell retrained by hand (a record intact, a run of other settings in its
-    /// folder) is no edit of the record: the report refuses it ([`crate::report::admit`]).
+    /// folder) is no edit of the record: the report refuses it.
     pub fn load_checked(dir: &Path) -> Result<Option<CheckedRecord>> {
         let Some(original) = Self::load(dir)? else {
             return Ok(None);

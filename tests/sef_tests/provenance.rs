@@ -759,13 +759,27 @@ fn a_hand_edited_cells_toml_is_named_key_by_key_and_the_runs_own_records_are_rea
     run_all(&cfg, &exp).unwrap();
     let cells = exp.join("cells.toml");
     let intact = read(&cells);
-    let id = sef::provenance::ExperimentRecord::load(&exp).unwrap().unwrap().cells["z-e2-s2"].id.clone();
+    let id = sef::provenance::ExperimentRecord::load(&exp).unwrap().unwrap().cells["z-e2-s2"]
+        .id
+        .clone();
     // (the edit, what the report and the refusal must name: cells.toml's value -> the runs')
     for (edited, named) in [
-        (intact.replace("lr_policy = 0.005", "lr_policy = 0.5"), "lr_policy: 0.5 -> 0.005 (2 cells"),
-        (intact.replace("hidden = [16]", "hidden = [64]"), "hidden: [64] -> [16] (2 cells"),
-        (intact.replace(&id, "0000000000000000"), &*format!("id: 0000000000000000 -> {id} (cell z-e2-s2")),
-        (intact.replace("[cells.z-e2-s1]", "[cells.z-e2-s9]"), "name: z-e2-s9 -> z-e2-s1 (cell z-e2-s1"),
+        (
+            intact.replace("lr_policy = 0.005", "lr_policy = 0.5"),
+            "lr_policy: 0.5 -> 0.005 (2 cells",
+        ),
+        (
+            intact.replace("hidden = [16]", "hidden = [64]"),
+            "hidden: [64] -> [16] (2 cells",
+        ),
+        (
+            intact.replace(&id, "0000000000000000"),
+            &*format!("id: 0000000000000000 -> {id} (cell z-e2-s2"),
+        ),
+        (
+            intact.replace("[cells.z-e2-s1]", "[cells.z-e2-s9]"),
+            "name: z-e2-s9 -> z-e2-s1 (cell z-e2-s1",
+        ),
         (intact.replacen("seed = 2", "seed = 5", 1), "seed: 5 -> 2 (cell z-e2-s2"),
     ] {
         assert_ne!(edited, intact);
@@ -782,7 +796,10 @@ fn a_hand_edited_cells_toml_is_named_key_by_key_and_the_runs_own_records_are_rea
         assert!(!warned(&report, &["incomplete"]), "{:?}", report.warnings);
         let md = read(&exp.join("report.md"));
         let settings = md.split("## The runs' settings").nth(1).unwrap();
-        assert!(settings.contains("lr_policy = 0.005") && settings.contains("hidden = [16]"), "{settings}");
+        assert!(
+            settings.contains("lr_policy = 0.005") && settings.contains("hidden = [16]"),
+            "{settings}"
+        );
         // A rerun into the folder is refused, naming the same edit, and changes nothing.
         let err = run_all(&cfg, &exp).unwrap_err().to_string();
         assert!(err.contains(named) && err.contains("undo the edit"), "{err}");
