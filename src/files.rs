@@ -14,6 +14,19 @@ use crate::error::{Error, Result};
 /// access), and relative to the working directory when it lies below it:
 /// `configs/paper/../maps/map1.toml` is `configs/maps/map1.toml`.
 pub fn normalize(path: &Path) -> PathBuf {
+    let out = folded(path);
+    if out.is_absolute()
+        && let Ok(cwd) = std::env::current_dir()
+        && let Ok(rel) = out.strip_prefix(&cwd)
+        && !rel.as_os_str().is_empty()
+    {
+        return rel.to_path_buf();
+    }
+    out
+}
+
+/// `path` with its `.` and `name/..` components folded away, lexically.
+fn folded(path: &Path) -> PathBuf {
     use std::path::Component;
     let mut out = PathBuf::new();
     for c in path.components() {
@@ -24,13 +37,6 @@ pub fn normalize(path: &Path) -> PathBuf {
             }
             c => out.push(c),
         }
-    }
-    if out.is_absolute()
-        && let Ok(cwd) = std::env::current_dir()
-        && let Ok(rel) = out.strip_prefix(&cwd)
-        && !rel.as_os_str().is_empty()
-    {
-        return rel.to_path_buf();
     }
     out
 }
@@ -109,6 +115,23 @@ fn lock_in_flight() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
     IN_FLIGHT.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// Whether `name` is one of [`Temporary`]'s names (`.tmp-<pid>-<n>-<name>`), and no
+/// user's file that happens to start with `.tmp-`.
+fn is_temporary(name: &str) -> bool {
+    let Some(rest) = name.strip_prefix(".tmp-") else {
+        return false;
+    };
+    let mut parts = rest.splitn(3, '-');
+    let number = |p: Option<&str>| p.is_some_and(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()));
+    number(parts.next()) && number(parts.next()) && parts.next().is_some()
+}
+
+/// Whether `name` is one of sef's bookkeeping files in a folder (its locks, the temporaries
+/// of a write in progress or of a killed one), which do not make the folder hold anything.
+pub fn is_bookkeeping(name: &str) -> bool {
+    name == LOCK_FILE || name == CELLS_LOCK || is_temporary(name)
+}
+
 /// Removes the temporaries in `dir` that no thread of this process is writing: a killed
 /// process's leftovers.
 fn remove_stale_temporaries(dir: &Path) {
@@ -116,7 +139,7 @@ fn remove_stale_temporaries(dir: &Path) {
     let in_flight = lock_in_flight().clone();
     for e in entries.flatten() {
         let p = e.path();
-        if e.file_name().to_string_lossy().starts_with(".tmp-") && !in_flight.contains(&p) {
+        if is_temporary(&e.file_name().to_string_lossy()) && !in_flight.contains(&p) {
             let _ = fs::remove_dir_all(&p).or_else(|_| fs::remove_file(&p));
         }
     }
@@ -181,6 +204,9 @@ impl FolderLock {
 
 /// The lock file [`lock_folder`] keeps in a folder.
 pub const LOCK_FILE: &str = ".sef.lock";
+
+/// The lock file under which an experiment folder's records are read and written.
+pub const CELLS_LOCK: &str = ".sef.cells.lock";
 
 /// Locks folder `dir` (made if missing) for this process: one sef process per run folder.
 /// Fails at once, naming the folder and the holder's PID, when another process holds it
@@ -339,6 +365,23 @@ pub fn swap_dir(staged: Staged, dest: &Path) -> Result<()> {
     }
     fs::rename(staged.path(), dest).map_err(|e| Error::io(dest, e))
     // `old`, the replaced folder, is removed as it drops.
+}
+
+/// `path` as the file system has it: absolute, its links and `.`/`..` resolved (the part
+/// that exists canonicalized, the rest appended), so that `run/`, `run/.`, `a/../run` and a
+/// link to the run all name the run's own folder.
+pub fn resolved(path: &Path) -> PathBuf {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let parts: Vec<std::path::Component> = absolute.components().collect();
+    for k in (1..=parts.len()).rev() {
+        let prefix: PathBuf = parts[..k].iter().collect();
+        if let Ok(real) = fs::canonicalize(&prefix) {
+            let mut out = real;
+            out.extend(&parts[k..]);
+            return folded(&out);
+        }
+    }
+    folded(&absolute)
 }
 
 /// `path` as a POSIX shell word, for a command a message tells the user to paste: as it is

@@ -3,16 +3,19 @@
 //! it ([`RECORD`]; a checkpoint's is its `meta.json`, written with it in one move), and
 //! every command checks the folder it would write into first ([`claim`], [`check`]): a new
 //! or empty folder, or one of the kind it writes; any other kind is refused, naming the
-//! kind found and what to do, before anything is written. Folders written before sef kept
-//! the record are recognised by their files.
+//! kind found and what to do, before anything is written. Nothing new goes inside a folder
+//! sef wrote, but an experiment's own cells. Folders written before sef kept the record are
+//! recognised by the files only sef writes (`cells.toml`, `run.toml`, a checkpoint's
+//! `meta.json`, a report.md with sef's heading); any other folder with files in it is not
+//! sef's, and is refused.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::curves::{CurveRow, Table};
-use crate::error::{Error, Result, read_text};
-use crate::files::{create_dir, shell_quoted, write_atomic};
+use crate::error::{Error, Result};
+use crate::files::{create_dir, is_bookkeeping, resolved, shell_quoted, write_atomic};
 
 /// The kinds of folder sef writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -73,25 +76,13 @@ impl Kind {
         }
     }
 
-    /// What a folder of this kind may hold besides its own files ([`Kind::may_hold`]).
+    /// Why a new folder may not go inside one of this kind.
     fn holds(self) -> &'static str {
         match self {
-            Kind::Run | Kind::Report => "besides its own files only reports, pictures and model exports",
-            Kind::Experiment => {
-                "besides its own cells (trained by `sef experiment`) only reports, pictures and model exports"
-            }
-            Kind::Checkpoint | Kind::Export | Kind::Pictures => "nothing but its own files",
+            Kind::Experiment => "whose runs are its cells, trained by `sef experiment`, and which holds nothing else",
+            Kind::Run => "whose checkpoints and tables sef replaces and reads as the run's",
+            _ => "which holds only what sef writes there",
         }
-    }
-
-    /// Whether a folder of this kind may hold a new folder of kind `child` made by a command:
-    /// a report, pictures or an export may sit in a run's, an experiment's or a report's
-    /// folder (no run reads them); a run or an experiment only in a plain folder (an
-    /// experiment's cells are made by the experiment: [`claim_cell`]); nothing goes into a
-    /// checkpoint, an export or a pictures folder, which sef replaces or checks whole.
-    fn may_hold(self, child: Kind) -> bool {
-        matches!(self, Kind::Run | Kind::Experiment | Kind::Report)
-            && matches!(child, Kind::Report | Kind::Pictures | Kind::Export)
     }
 }
 
@@ -106,12 +97,6 @@ pub enum Held {
     Foreign(String),
 }
 
-/// Whether `name` is one of sef's own bookkeeping files (locks, temporaries), which do not
-/// make a folder hold anything.
-fn bookkeeping(name: &str) -> bool {
-    name.starts_with(".sef.") || name.starts_with(".tmp-")
-}
-
 /// What folder `dir` holds. A record that cannot be read is an error naming it.
 pub fn held(dir: &Path) -> Result<Held> {
     if !dir.is_dir() {
@@ -121,13 +106,13 @@ pub fn held(dir: &Path) -> Result<Held> {
         return Ok(Held::Is(kind));
     }
     let entries = entries(dir)?;
-    if entries.iter().all(|e| bookkeeping(e)) {
+    if entries.iter().all(|e| is_bookkeeping(e)) {
         return Ok(Held::Nothing);
     }
-    if let Some(kind) = recognised(dir, &entries) {
+    if let Some(kind) = recognised(dir) {
         return Ok(Held::Is(kind));
     }
-    let first = entries.into_iter().find(|e| !bookkeeping(e)).expect("an entry");
+    let first = entries.into_iter().find(|e| !is_bookkeeping(e)).expect("an entry");
     Ok(Held::Foreign(first))
 }
 
@@ -147,62 +132,57 @@ fn recorded(dir: &Path) -> Result<Option<Kind>> {
     if !path.is_file() {
         return Ok(None);
     }
-    let text = read_text(&path)?;
-    let record: Record = toml::from_str(&text).map_err(|e| {
-        Error::toml(
-            &path.display().to_string(),
-            "bad folder record (what this folder holds)",
-            &text,
-            &e,
-        )
-    })?;
+    let bad = "bad folder record (what this folder holds, which sef writes first and checks before it writes here: restore it, or remove it if the folder is yours)";
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    let text =
+        String::from_utf8(bytes).map_err(|_| Error::invalid(path.display().to_string(), format!("{bad}: not text")))?;
+    let record: Record = toml::from_str(&text).map_err(|e| Error::toml(&path.display().to_string(), bad, &text, &e))?;
     Ok(Some(record.kind))
 }
 
-/// The kind of an unrecorded folder that the files of one sef writes: the record files of
-/// experiments, checkpoints and runs first (they are certain), then a report's and pictures'.
-fn recognised(dir: &Path, entries: &[String]) -> Option<Kind> {
-    let has = |name: &str| entries.iter().any(|e| e == name);
-    if let Some(kind) = strongly_recognised(dir) {
-        return Some(kind);
-    }
-    if has("report.md") || has("summary.csv") {
-        return Some(Kind::Report);
-    }
-    let picture = |e: &String| e.ends_with(".png") || e.ends_with(".svg") || bookkeeping(e);
-    entries.iter().all(picture).then_some(Kind::Pictures)
-}
-
-/// The kind of an unrecorded folder by the files only sef's runs, experiments, checkpoints
-/// and exports hold: what a folder around another one is checked by (a `report.md` may be
-/// anybody's).
-fn strongly_recognised(dir: &Path) -> Option<Kind> {
+/// The kind of an unrecorded folder by the files only sef writes: an experiment's
+/// `cells.toml`, a checkpoint's `meta.json`, a run's `run.toml` or `checkpoint/meta.json`
+/// (an export: without optimizer state or curves beside it), a report's `report.md` with
+/// sef's heading. A `config.toml` or pictures alone may be anybody's.
+fn recognised(dir: &Path) -> Option<Kind> {
     let file = |name: &str| dir.join(name).is_file();
     if file(crate::provenance::EXPERIMENT_RECORD) {
         Some(Kind::Experiment)
     } else if file("meta.json") {
         Some(Kind::Checkpoint)
-    } else if dir.join("checkpoint/meta.json").is_file()
-        && !dir.join("checkpoint/optim").exists()
-        && !file(<CurveRow<f32> as Table>::FILE)
-    {
-        // A checkpoint without optimizer state, and no curves beside it (a run writes them
-        // before its first checkpoint).
-        Some(Kind::Export)
-    } else if file(crate::provenance::RUN_RECORD) || file("config.toml") || dir.join("checkpoint").is_dir() {
+    } else if file("checkpoint/meta.json") {
+        // A run writes its curves before its first checkpoint; an export keeps them inside.
+        let export = !dir.join("checkpoint/optim").exists() && !file(<CurveRow<f32> as Table>::FILE);
+        Some(if export { Kind::Export } else { Kind::Run })
+    } else if file(crate::provenance::RUN_RECORD) {
         Some(Kind::Run)
+    } else if sef_report(&dir.join("report.md")) {
+        Some(Kind::Report)
     } else {
         None
     }
 }
 
-/// The nearest folder around `dir` that sef wrote, and its kind.
-fn around(dir: &Path) -> Option<(PathBuf, Kind)> {
-    let absolute = std::path::absolute(dir).ok()?;
-    absolute.ancestors().skip(1).find_map(|a| {
-        let kind = recorded(a).ok().flatten().or_else(|| strongly_recognised(a))?;
-        Some((a.to_path_buf(), kind))
-    })
+/// Whether `path` is a report.md sef wrote: its third line names sef and the map.
+fn sef_report(path: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return false;
+    };
+    text.lines()
+        .nth(2)
+        .is_some_and(|l| l.starts_with("sef ") && l.contains(" · map `"))
+}
+
+/// The nearest folder around `dir` (its links and `..` resolved) that sef wrote, and its
+/// kind; an unreadable record there is an error naming it.
+fn around(dir: &Path) -> Result<Option<(PathBuf, Kind)>> {
+    let real = resolved(dir);
+    for a in real.ancestors().skip(1) {
+        if let Some(kind) = recorded(a)?.or_else(|| recognised(a)) {
+            return Ok(Some((a.to_path_buf(), kind)));
+        }
+    }
+    Ok(None)
 }
 
 /// Who writes a kind into a folder, for [`check_as`].
@@ -217,50 +197,33 @@ enum Writer {
 }
 
 /// Checks that `kind` may be written into `dir`, writing nothing: `dir` is missing, holds
-/// nothing or holds `kind`, and (but for a run continuing) the folder around it allows a
-/// `kind` there ([`Kind::may_hold`]). Returns what `dir` holds.
+/// nothing or holds `kind`, and (but for a run continuing in its folder) is inside no folder
+/// sef wrote, but for an experiment's own cell. Returns what `dir` holds.
 fn check_as(dir: &Path, kind: Kind, writer: Writer) -> Result<Held> {
     if dir.is_file() {
         // create_dir's message: a file where a folder is to be made.
         create_dir(dir)?;
     }
-    let d = dir.display();
     let found = held(dir)?;
     match &found {
         Held::Is(k) if *k == kind => {}
-        Held::Is(k) => {
-            return Err(Error::invalid(
-                d.to_string(),
-                format!(
-                    "holds {}, not {}: {}; choose another folder for {}",
-                    k.what(),
-                    kind.what(),
-                    k.use_it(dir),
-                    kind.what()
-                ),
-            ));
-        }
-        Held::Foreign(name) => {
-            return Err(Error::invalid(
-                d.to_string(),
-                format!(
-                    "holds files sef did not write (e.g. `{name}`); sef writes {} only into a new or empty folder or one of that kind: choose another folder",
-                    kind.what()
-                ),
-            ));
-        }
+        Held::Is(k) => return Err(another_kind(dir, *k, kind)),
+        Held::Foreign(name) => return Err(not_sefs(dir, name, kind)),
         Held::Nothing => {}
     }
     if writer == Writer::Continuing {
         return Ok(found);
     }
-    if let Some((outer, k)) = around(dir) {
-        let cell = writer == Writer::Cell && k == Kind::Experiment && kind == Kind::Run;
-        if !(k.may_hold(kind) || cell) {
+    if let Some((outer, k)) = around(dir)? {
+        let own_cell = writer == Writer::Cell
+            && k == Kind::Experiment
+            && kind == Kind::Run
+            && resolved(dir).parent() == Some(outer.as_path());
+        if !own_cell {
             return Err(Error::invalid(
-                d.to_string(),
+                dir.display().to_string(),
                 format!(
-                    "is inside {} ({}), which holds {}: choose a folder outside it for {}",
+                    "is inside {} ({}), {}: choose a folder outside it for {}",
                     outer.display(),
                     k.what(),
                     k.holds(),
@@ -270,6 +233,43 @@ fn check_as(dir: &Path, kind: Kind, writer: Writer) -> Result<Held> {
         }
     }
     Ok(found)
+}
+
+/// The refusal of folder `dir`, which holds `found`, for a command that writes `kind`.
+fn another_kind(dir: &Path, found: Kind, kind: Kind) -> Error {
+    Error::invalid(
+        dir.display().to_string(),
+        format!(
+            "holds {}, not {}: {}; choose another folder for {}",
+            found.what(),
+            kind.what(),
+            found.use_it(dir),
+            kind.what()
+        ),
+    )
+}
+
+/// The refusal of folder `dir`, which holds files sef did not write (`name` one of them).
+fn not_sefs(dir: &Path, name: &str, kind: Kind) -> Error {
+    Error::invalid(
+        dir.display().to_string(),
+        format!(
+            "holds files sef did not write (e.g. `{name}`); sef writes {} only into a new or empty folder or one of that kind: choose another folder",
+            kind.what()
+        ),
+    )
+}
+
+/// Whether a report may go into `dir`, one of the folders it reports on: a run's, an
+/// experiment's or a report's folder, or a plain folder of runs that holds no report.md of
+/// its own (sef's would make it a report's).
+pub fn check_report_input(dir: &Path) -> Result<()> {
+    match held(dir)? {
+        Held::Is(Kind::Run | Kind::Experiment | Kind::Report) | Held::Nothing => Ok(()),
+        Held::Foreign(_) if !dir.join("report.md").exists() => Ok(()),
+        Held::Foreign(_) => Err(not_sefs(dir, "report.md", Kind::Report)),
+        Held::Is(k) => Err(another_kind(dir, k, Kind::Report)),
+    }
 }
 
 /// Whether a command may write something new of `kind` into `dir` ([`check_as`]), writing
@@ -292,9 +292,14 @@ pub fn claim(dir: &Path, kind: Kind) -> Result<Held> {
     Ok(found)
 }
 
+/// [`check`] of a cell's run folder for the experiment around it.
+pub fn check_cell(dir: &Path) -> Result<Held> {
+    check_as(dir, Kind::Run, Writer::Cell)
+}
+
 /// [`claim`] of a cell's run folder by the experiment around it.
 pub fn claim_cell(dir: &Path) -> Result<Held> {
-    let found = check_as(dir, Kind::Run, Writer::Cell)?;
+    let found = check_cell(dir)?;
     mark(dir, Kind::Run)?;
     Ok(found)
 }

@@ -309,6 +309,47 @@ impl ExperimentRecord {
             record.insert(truly.clone(), &truly_variant, c, &run.identity);
             changes.entry(keys).or_default().push(truly);
         }
+        // A cell of the grid with a run in its folder that the record has lost.
+        for name in &original.grid {
+            if original.cells.contains_key(name) || record.cells.contains_key(name) {
+                continue;
+            }
+            if let Ok(run) = of_folder(&dir.join(name)) {
+                let c = &run.config;
+                let variant = crate::runs::variant_of(name, c.method, c.rollouts, c.seed).unwrap_or_default();
+                record.insert(name.clone(), &variant, c, &run.identity);
+                changes
+                    .entry(vec![format!("[cells.{name}]: (none) -> its run's")])
+                    .or_default()
+                    .push(name.clone());
+            }
+        }
+        // What every cell shares: the map (by content, as the runs record it) and whether
+        // the cells are of variants.
+        let any_run = record
+            .cells
+            .keys()
+            .find_map(|n| RunRecord::load(&dir.join(n)).ok().flatten());
+        let mut shared = Vec::new();
+        if let Some(run) = any_run {
+            for (key, held, truth) in [
+                ("map_hash", &mut record.map_hash, run.map_hash),
+                ("map_name", &mut record.map_name, run.map_name),
+            ] {
+                if *held != truth {
+                    shared.push(format!("{key}: {held:?} -> {truth:?}"));
+                    *held = truth;
+                }
+            }
+        }
+        let variants = record.cells.values().any(|c| !c.settings.is_empty());
+        if !record.cells.is_empty() && record.variants != variants {
+            shared.push(format!("variants: {} -> {variants}", record.variants));
+            record.variants = variants;
+        }
+        if !shared.is_empty() {
+            changes.entry(shared).or_default().extend(record.cells.keys().cloned());
+        }
         let path = dir.join(EXPERIMENT_RECORD);
         let mut edits: Vec<String> = changes
             .into_iter()
@@ -361,7 +402,7 @@ pub fn of_folder(dir: &Path) -> Result<FolderRun> {
         return Err(Error::invalid(
             config_path.display().to_string(),
             format!(
-                "describes run {} but {} records run {}: the config was edited after the run trained (retrain it, or restore the config)",
+                "describes run {} but {} records run {}: one of the two was edited after the run trained (restore it, or retrain the run)",
                 identity.id, RUN_RECORD, record.id
             ),
         ));

@@ -8,7 +8,7 @@ use super::config::ExperimentConfig;
 use super::grid::Cell;
 use crate::env::Map;
 use crate::error::{Error, Result, read_text};
-use crate::files::{create_dir, lock_file, lock_folder, normalize, relative_to, write_atomic};
+use crate::files::{CELLS_LOCK, create_dir, lock_file, lock_folder, normalize, relative_to, write_atomic};
 use crate::kind::{self, Kind};
 use crate::provenance::{EXPERIMENT_RECORD, ExperimentRecord, Identity, changed_keys};
 
@@ -81,7 +81,7 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     if merged.name != new.name || merged.map_hash != new.map_hash || merged.variants != new.variants {
         let variants = |v: bool| if v { "with variants" } else { "without variants" };
         return Err(refuse(format!(
-            "holds experiment `{}` on map {} (hash {}, {}), not `{}` on map {} (hash {}, {})",
+            "holds experiment `{}` (its cells.toml says) on map {} (hash {}, {}), not `{}` on map {} (hash {}, {})",
             merged.name,
             merged.map_name,
             merged.map_hash,
@@ -141,7 +141,7 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     }
     if new.iterations < merged.iterations {
         return Err(refuse(format!(
-            "iterations: {} -> {}: its runs are trained to {}, and a folder never holds shorter ones",
+            "iterations: {} -> {}: its cells.toml records runs trained to {}, and a folder never holds shorter ones",
             merged.iterations, new.iterations, merged.iterations
         )));
     }
@@ -164,9 +164,6 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The lock file under which an experiment folder's records are read and written.
-const CELLS_LOCK: &str = ".sef.cells.lock";
-
 /// `cfg` as the folder `out` records it (`experiment.toml`): its map and profile relative
 /// to `out`, as an experiment file's paths are read, so `sef experiment OUT/experiment.toml`
 /// reruns it from any working folder.
@@ -182,6 +179,8 @@ fn held_text(cfg: &ExperimentConfig, out: &Path) -> String {
 /// another kind is refused ([`kind::check`]): `--force` moves only an experiment.
 pub fn move_aside(out: &Path) -> Result<PathBuf> {
     kind::check(out, Kind::Experiment)?;
+    // The folder itself, however it is named (`exp/`, `.`, a link to it).
+    let out = &crate::files::resolved(out);
     let _records = lock_file(&out.join(CELLS_LOCK))?;
     let mut cells = Vec::new();
     for entry in std::fs::read_dir(out).map_err(|e| Error::io(out, e))?.flatten() {

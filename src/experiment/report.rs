@@ -20,12 +20,15 @@ pub struct Report {
 }
 
 /// The report of an experiment folder (and any more folders, e.g. other shards'), into one
-/// of them (its own report) or into a folder of reports ([`Kind::Report`]: new, empty or an
-/// earlier report's; any other kind is refused before anything is read or written).
+/// of them (its own report: [`kind::check_report_input`]) or into a folder of reports
+/// ([`Kind::Report`]: new, empty or an earlier report's; any other kind is refused before
+/// anything is read or written).
 pub fn report(dirs: &[PathBuf], out: &Path, stop: &Stop) -> Result<Report> {
     let own = |d: &PathBuf| d == out || std::fs::canonicalize(d).ok() == std::fs::canonicalize(out).ok();
     let into_input = out.is_dir() && dirs.iter().any(own);
-    if !into_input {
+    if into_input {
+        kind::check_report_input(out)?;
+    } else {
         kind::check(out, Kind::Report)?;
     }
     let mut found = find_runs(dirs, stop)?;
@@ -73,8 +76,9 @@ pub fn report(dirs: &[PathBuf], out: &Path, stop: &Stop) -> Result<Report> {
     })
 }
 
-/// Where folder `dir`'s `experiment.toml` does not describe what its record says the runs
-/// are (edited by hand): its name, iterations, grid or any variant's resolved settings.
+/// Where folder `dir`'s `experiment.toml` does not describe what its record (read as its
+/// runs have it) holds, edited by hand: any variant's resolved settings (the runs' are the
+/// truth), and its name, iterations or grid (the two records' word against each other).
 fn held_disagrees(dir: &Path, record: &ExperimentRecord) -> Vec<String> {
     let path = dir.join("experiment.toml");
     let held = match read_held(&path) {
@@ -82,17 +86,18 @@ fn held_disagrees(dir: &Path, record: &ExperimentRecord) -> Vec<String> {
         Ok(None) => return Vec::new(),
         Err(e) => return vec![format!("{e}")],
     };
-    let mut differ = Vec::new();
+    let mut records = Vec::new();
     if held.name != record.name {
-        differ.push(format!("name: {} -> {}", record.name, held.name));
+        records.push(format!("name: {} -> {}", record.name, held.name));
     }
     if held.iterations != record.iterations {
-        differ.push(format!("iterations: {} -> {}", record.iterations, held.iterations));
+        records.push(format!("iterations: {} -> {}", record.iterations, held.iterations));
     }
     let grid: Vec<String> = held.cells().iter().map(Cell::name).collect();
     if grid != record.grid {
-        differ.push("the grid".to_string());
+        records.push("the grid".to_string());
     }
+    let mut settings = Vec::new();
     for variant in held.variant_names() {
         let key = variant.clone().unwrap_or_default();
         let Some(recorded) = record.settings.get(&key) else {
@@ -103,22 +108,31 @@ fn held_disagrees(dir: &Path, record: &ExperimentRecord) -> Vec<String> {
             ..held.cells()[0].clone()
         };
         let Ok(config) = held.train_config(&cell, &path.display().to_string()) else {
-            differ.push(format!("the settings of variant `{key}` (they no longer resolve)"));
+            settings.push(format!("the settings of variant `{key}` (they no longer resolve)"));
             continue;
         };
         let table_hash = recorded.get("start_table").and_then(|v| v.as_str());
-        let mut settings = Identity::with_table_hash(&config, &record.map_hash, table_hash).settings;
+        let mut resolved = Identity::with_table_hash(&config, &record.map_hash, table_hash).settings;
         for k in crate::provenance::CELL_KEYS {
-            settings.remove(k);
+            resolved.remove(k);
         }
-        differ.extend(changed_keys(recorded, &settings));
+        settings.extend(changed_keys(recorded, &resolved));
     }
-    if differ.is_empty() {
-        return Vec::new();
+    let mut warnings = Vec::new();
+    if !settings.is_empty() {
+        warnings.push(format!(
+            "{} does not describe the runs it holds ({}; the runs' value -> experiment.toml's): edited by hand? report.md quotes both; the runs' settings are those of their own records",
+            path.display(),
+            settings.join(", ")
+        ));
     }
-    vec![format!(
-        "{} does not describe the runs it holds ({}; the runs' value -> experiment.toml's): edited by hand? report.md quotes both; the runs' settings are those of their own records",
-        path.display(),
-        differ.join(", ")
-    )]
+    if !records.is_empty() {
+        warnings.push(format!(
+            "{} and {} disagree ({}; cells.toml's value -> experiment.toml's): one of them was edited by hand",
+            path.display(),
+            dir.join(crate::provenance::EXPERIMENT_RECORD).display(),
+            records.join(", ")
+        ));
+    }
+    warnings
 }

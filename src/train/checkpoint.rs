@@ -144,6 +144,8 @@ pub fn save(run: &Run, dir: &Path) -> Result<()> {
 /// place, so an interrupted export leaves `out` as it was.
 pub fn export(run: &Run, out: &Path, stop: &Stop) -> Result<()> {
     kind::check(out, Kind::Export)?;
+    // The folder itself, however it is named (`model/`, `.`, a link to it), is replaced.
+    let out = &crate::files::resolved(out);
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         create_dir(parent)?;
     }

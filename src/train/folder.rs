@@ -7,39 +7,46 @@ use super::{Run, checkpoint};
 use crate::backend::Backend;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
-use crate::files::{FolderLock, LOCK_FILE, check_not_busy, lock_folder, move_aside, shell_quoted};
-use crate::kind::{self, Kind};
+use crate::files::{FolderLock, check_not_busy, lock_folder, move_aside, resolved, shell_quoted};
+use crate::kind::{self, Held, Kind};
 use crate::provenance::{Identity, RUN_RECORD, RunRecord, changed_keys};
 
 /// Makes `out` ready for a fresh run and locks it. It must be new, empty or a run's folder
 /// ([`kind::check`]: any other kind is refused before anything is written). A folder that
-/// holds a run (its config or a checkpoint) is refused, with the command that continues it,
-/// unless `force`, which moves that run aside to `out.old-K` (nothing is deleted) and says
-/// where it went.
+/// holds a run is refused, with the command that continues it (or, for a run stopped before
+/// its first checkpoint, that there is nothing to continue), unless `force`, which moves that
+/// run aside to `out.old-K` (nothing is deleted) and says where it went.
 pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<(FolderLock, Option<PathBuf>)> {
-    kind::check(out, Kind::Run)?;
-    let holds_run = out.join("config.toml").exists() || checkpoint::resolve(out).is_ok();
-    if !holds_run {
+    let found = kind::check(out, Kind::Run)?;
+    let resumable = checkpoint::resolve(out).is_ok();
+    if found == Held::Nothing || !(resumable || out.join(RUN_RECORD).exists()) {
         kind::mark(out, Kind::Run)?;
         return Ok((lock_folder(out)?, None));
     }
     if !force {
         // Refused without the lock, which would write its holder into the folder.
         check_not_busy(out)?;
+        let what = if resumable {
+            format!(
+                "holds a run already; continue it with `sef train --resume {}`, or add --force",
+                shell_quoted(out)
+            )
+        } else {
+            "holds a run stopped before its first checkpoint, so there is nothing to continue: add --force".to_string()
+        };
         return Err(Error::invalid(
             out.display().to_string(),
-            format!(
-                "holds a run already; continue it with `sef train --resume {}`, or add --force to move it aside and start afresh",
-                shell_quoted(out)
-            ),
+            format!("{what} to move it aside and start afresh"),
         ));
     }
-    // Renamed with its lock: the fresh run makes and locks a new folder.
-    let lock = lock_folder(out)?;
-    let aside = move_aside(out)?;
+    // The folder itself, however it is named (`run/`, `.`, a link to it), is moved aside
+    // with its lock held; the fresh run makes and locks a new folder in its place.
+    let real = resolved(out);
+    let lock = lock_folder(&real)?;
+    let aside = move_aside(&real)?;
     drop(lock);
-    kind::mark(out, Kind::Run)?;
-    Ok((lock_folder(out)?, Some(aside)))
+    kind::mark(&real, Kind::Run)?;
+    Ok((lock_folder(&real)?, Some(aside)))
 }
 
 /// The folder of a fresh run when none is named: `artifacts/runs/<map>-<method>-e<E>-s<seed>`.
@@ -75,12 +82,22 @@ pub fn resume(dir: &Path, iterations: Option<usize>, backend: Option<Backend>) -
     kind::check_continuing(dir, Kind::Run)?;
     let held = match checkpoint::resolve(dir) {
         Ok(held) => held,
-        // A run another process has just started has its lock but no checkpoint yet: busy.
-        Err(e) if dir.join(LOCK_FILE).is_file() => {
-            lock_folder(dir)?;
+        // A run another process has just started has no checkpoint yet: busy. One stopped
+        // before its first checkpoint has nothing to continue.
+        Err(e) => {
+            check_not_busy(dir)?;
+            if dir.join(RUN_RECORD).is_file() {
+                return Err(Error::invalid(
+                    dir.display().to_string(),
+                    format!(
+                        "holds a run stopped before its first checkpoint: there is nothing to continue; start it afresh with `sef train --config {} --out {} --force`",
+                        shell_quoted(&dir.join("config.toml")),
+                        shell_quoted(dir)
+                    ),
+                ));
+            }
             return Err(e);
         }
-        Err(e) => return Err(e),
     };
     if !checkpoint::is_training(&held) {
         return Err(Error::invalid(dir.display().to_string(), super::NOT_RESUMABLE));

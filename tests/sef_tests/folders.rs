@@ -197,8 +197,11 @@ fn no_command_changes_a_folder_of_a_kind_it_does_not_write() {
         ("foreign", "files sef did not write"),
     ] {
         cases.push((folder, what, false));
-        if !matches!(folder, "foreign" | "run/checkpoint") {
-            cases.push((folder, what, true));
+        // Pictures alone may be anybody's: unrecorded, they are files sef did not write.
+        match folder {
+            "foreign" | "run/checkpoint" => {}
+            "pictures" => cases.push((folder, "files sef did not write", true)),
+            _ => cases.push((folder, what, true)),
         }
     }
     let mut tried = 0;
@@ -239,46 +242,160 @@ fn no_command_changes_a_folder_of_a_kind_it_does_not_write() {
 }
 
 #[test]
-fn a_new_folder_inside_a_checkpoint_an_export_pictures_or_an_experiment_is_refused_unless_it_may_sit_there() {
+fn nothing_new_goes_inside_a_folder_sef_wrote() {
     let f = fixtures();
     let kinds = f.root.path().join("kinds");
     let mut tried = 0;
-    for (writes, args) in commands(&f) {
+    for (_, args) in commands(&f) {
         if args.contains(&"--resume".to_string()) {
             continue;
         }
-        for outer in [
-            "run",
-            "experiment",
-            "report",
-            "export",
-            "pictures",
-            "run/checkpoint",
-            "experiment/z-e2-s1",
+        // A new folder, and the run's own slots (a checkpoint the run has not saved yet, the
+        // previous one its next save replaces), also through a link and `..`.
+        for inside in [
+            "run/new",
+            "run/checkpoint.prev",
+            "experiment/new",
+            "experiment/z-e2-s9",
+            "experiment/z-e2-s1/new",
+            "report/new",
+            "export/new",
+            "pictures/new",
+            "run/checkpoint/new",
+            "link/new",
+            "foreign/../run/new",
         ] {
             let case = f.root.path().join("case");
             if case.exists() {
                 std::fs::remove_dir_all(&case).unwrap();
             }
             copy_dir(&kinds, &case);
+            std::os::unix::fs::symlink(case.join("experiment"), case.join("link")).unwrap();
             let before = snapshot(&case);
-            let (succeeded, output) = run_into(&args, &case.join(outer).join("new"));
+            let (succeeded, output) = run_into(&args, &case.join(inside));
             tried += 1;
-            // Products nobody trains on may sit in a run's, an experiment's or a report's
-            // folder; runs and experiments only in plain folders; nothing goes into a
-            // checkpoint, an export or pictures.
-            let product = matches!(writes, "a report" | "a model export" | "pictures of maps or policies");
-            let may = product && matches!(outer, "run" | "experiment" | "report" | "experiment/z-e2-s1");
-            if may {
-                assert!(succeeded, "{output}");
-            } else {
-                assert!(!succeeded, "{output}");
-                assert!(output.contains("is inside"), "{output}");
-                assert_unchanged(&case, &before, &output);
-            }
+            assert!(!succeeded, "{output}");
+            assert!(output.contains("is inside"), "{output}");
+            assert_unchanged(&case, &before, &output);
         }
     }
-    assert_eq!(tried, 8 * 7);
+    assert_eq!(tried, 8 * 11);
+}
+
+#[test]
+fn a_folder_is_the_same_folder_by_any_name() {
+    let f = fixtures();
+    let kinds = f.root.path().join("kinds");
+    let s = |p: &Path| p.display().to_string();
+    let map = f.map.clone();
+    // --force through a trailing slash, `.` and a link moves the run itself aside.
+    for (name, out) in [("slash", "slash/"), ("dot", "dot/."), ("target", "link")] {
+        copy_dir(&kinds.join("run"), &kinds.join(name));
+        if name == "target" {
+            std::os::unix::fs::symlink(kinds.join(name), kinds.join("link")).unwrap();
+        }
+        let out = s(&kinds.join(out));
+        ok(&[
+            "train",
+            "--quiet",
+            "--map",
+            &map,
+            "--rollouts",
+            "2",
+            "--iterations",
+            "2",
+            "--force",
+            "--out",
+            &out,
+        ]);
+        assert!(kinds.join(format!("{name}.old-1")).join("run.toml").is_file(), "{name}");
+    }
+    assert!(
+        kinds.join("link").is_symlink(),
+        "the link stays, its target was replaced"
+    );
+    // An export through a link replaces the export it points to.
+    std::os::unix::fs::symlink(kinds.join("export"), kinds.join("export-link")).unwrap();
+    ok(&[
+        "export",
+        "--checkpoint",
+        &s(&kinds.join("slash")),
+        "--out",
+        &s(&kinds.join("export-link")),
+    ]);
+    assert!(kinds.join("export-link").is_symlink());
+    assert_eq!(
+        std::fs::read(kinds.join("export/run.toml")).unwrap(),
+        std::fs::read(kinds.join("slash/run.toml")).unwrap()
+    );
+}
+
+#[test]
+fn a_users_folder_is_never_taken_for_sefs() {
+    let f = fixtures();
+    let root = f.root.path();
+    let s = |p: &Path| p.display().to_string();
+    let map = f.map.clone();
+    let run = s(&f.run);
+    // Files with the names sef writes, not written by sef.
+    for (folder, file) in [
+        ("notes", "report.md"),
+        ("drawings", "map.png"),
+        ("project", "config.toml"),
+        ("cache", ".tmp-cache"),
+        ("locks", ".sef.mine"),
+    ] {
+        let dir = root.join(folder);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(file), "mine\n").unwrap();
+        let before = snapshot(&dir);
+        for args in [
+            vec![
+                "train",
+                "--quiet",
+                "--map",
+                &map,
+                "--rollouts",
+                "2",
+                "--iterations",
+                "2",
+                "--out",
+            ],
+            vec![
+                "train",
+                "--quiet",
+                "--map",
+                &map,
+                "--rollouts",
+                "2",
+                "--iterations",
+                "2",
+                "--force",
+                "--out",
+            ],
+            vec!["report", &run, "--out"],
+            vec!["map", "show", &map, "--out"],
+            vec!["export", "--checkpoint", &run, "--out"],
+        ] {
+            let o = sef(&[args.as_slice(), &[&s(&dir)]].concat());
+            assert!(!o.status.success(), "{folder}: {}", text(&o));
+            assert!(text(&o).contains("holds files sef did not write"), "{}", text(&o));
+            assert_unchanged(&dir, &before, &text(&o));
+        }
+    }
+    // A report into a folder it reports on, which holds a report.md of the user's.
+    copy_dir(&f.run, &root.join("notes/r1"));
+    let o = sef(&["report", &s(&root.join("notes"))]);
+    assert!(!o.status.success() && text(&o).contains("`report.md`"), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(root.join("notes/report.md")).unwrap(), "mine\n");
+    // ... or is of another kind.
+    copy_dir(&f.run, &root.join("kinds/pictures/r1"));
+    let o = sef(&["report", &s(&root.join("kinds/pictures"))]);
+    assert!(
+        !o.status.success() && text(&o).contains("holds pictures"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -302,4 +419,45 @@ fn a_report_goes_into_the_folders_it_reports_or_a_report_folder_only() {
     ]);
     let record = std::fs::read_to_string(kinds.join("run").join(".sef-folder")).unwrap();
     assert!(record.contains("kind = \"run\""), "{record}");
+}
+
+#[test]
+fn a_run_stopped_before_its_first_checkpoint_says_there_is_nothing_to_continue() {
+    let f = fixtures();
+    let run = f.root.path().join("stopped");
+    copy_dir(&f.run, &run);
+    // What a run killed before its first save leaves: its records and tables, its lock.
+    std::fs::remove_dir_all(run.join("checkpoint")).unwrap();
+    std::fs::remove_dir_all(run.join("checkpoint.prev")).ok();
+    std::fs::write(run.join(".sef.lock"), "999999").unwrap();
+    let before = snapshot(&run);
+    let s = run.display().to_string();
+    let fresh = [
+        "train",
+        "--quiet",
+        "--map",
+        &f.map,
+        "--rollouts",
+        "2",
+        "--iterations",
+        "2",
+        "--out",
+        &s,
+    ];
+    let o = sef(&fresh);
+    assert!(
+        !o.status.success() && text(&o).contains("stopped before its first checkpoint"),
+        "{}",
+        text(&o)
+    );
+    let o = sef(&["train", "--quiet", "--resume", &s]);
+    assert!(
+        !o.status.success() && text(&o).contains("there is nothing to continue"),
+        "{}",
+        text(&o)
+    );
+    assert!(text(&o).contains("--force"), "{}", text(&o));
+    assert_unchanged(&run, &before, &text(&o));
+    ok(&[&fresh[..], &["--force"]].concat());
+    assert!(run.join("checkpoint/meta.json").is_file());
 }

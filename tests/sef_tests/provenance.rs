@@ -53,7 +53,7 @@ fn an_edited_experiment_is_refused_before_any_work_naming_the_changed_keys() {
     };
     let err = run_all(&other, &out).unwrap_err().to_string();
     assert!(
-        err.contains("holds experiment `small`") && err.contains("not `other`"),
+        err.contains("holds experiment `small` (its cells.toml says)") && err.contains("not `other`"),
         "{err}"
     );
     // Fewer iterations than the folder's runs have: refused.
@@ -762,6 +762,20 @@ fn a_hand_edited_cells_toml_is_named_key_by_key_and_the_runs_own_records_are_rea
     let id = sef::provenance::ExperimentRecord::load(&exp).unwrap().unwrap().cells["z-e2-s2"]
         .id
         .clone();
+    // cells.toml with the line of `key` given `value`.
+    let line = |key: &str, value: &str| {
+        let lines: Vec<String> = intact
+            .lines()
+            .map(|l| {
+                if l.starts_with(&format!("{key} = ")) {
+                    format!("{key} = {value}")
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect();
+        lines.join("\n") + "\n"
+    };
     // (the edit, what the report and the refusal must name: cells.toml's value -> the runs')
     for (edited, named) in [
         (
@@ -781,6 +795,16 @@ fn a_hand_edited_cells_toml_is_named_key_by_key_and_the_runs_own_records_are_rea
             "name: z-e2-s9 -> z-e2-s1 (cell z-e2-s1",
         ),
         (intact.replacen("seed = 2", "seed = 5", 1), "seed: 5 -> 2 (cell z-e2-s2"),
+        // What the cells share, checked against the runs' own records too.
+        (
+            line("map_hash", "\"0000000000000000\""),
+            "map_hash: \"0000000000000000\" -> ",
+        ),
+        (line("variants", "true"), "variants: true -> false"),
+        (
+            intact[..intact.find("[cells.z-e2-s2]").unwrap()].to_string(),
+            "[cells.z-e2-s2]: (none) -> its run's",
+        ),
     ] {
         assert_ne!(edited, intact);
         std::fs::write(&cells, &edited).unwrap();
