@@ -34,7 +34,10 @@ impl Training {
     /// process holds it.
     fn busy(e: sef::Error, folder: &Path) -> PyErr {
         let key = folder.canonicalize().unwrap_or_else(|_| folder.to_path_buf());
-        let ours = TRAINING.lock().unwrap_or_else(|p| p.into_inner()).contains(&key);
+        // Registered, or not yet (another thread has the lock and is about to register):
+        // the lock file names this process as its holder either way.
+        let holder_is_us = matches!(&e, sef::Error::Busy(m) if m.contains(&format!("(PID {})", std::process::id())));
+        let ours = holder_is_us || TRAINING.lock().unwrap_or_else(|p| p.into_inner()).contains(&key);
         match e {
             sef::Error::Busy(_) if ours => err(sef::Error::Busy(format!(
                 "{}: in use by another thread of this process (a sef.train or sef.resume still running); wait for it \
