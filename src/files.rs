@@ -386,9 +386,13 @@ pub fn resolved(path: &Path) -> PathBuf {
 
 /// `path` as a POSIX shell word, for a command a message tells the user to paste: as it is
 /// when every character is plain, else in single quotes (a quote inside written `'\''`), so
-/// spaces, quotes and newlines survive the paste.
+/// spaces, quotes and newlines survive the paste; `./` before a name that starts with `-`.
 pub fn shell_quoted(path: &Path) -> String {
-    let text = path.display().to_string();
+    let mut text = path.display().to_string();
+    // A relative name that starts with `-` would be read as an option.
+    if text.starts_with('-') {
+        text = format!("./{text}");
+    }
     let plain = |c: char| c.is_ascii_alphanumeric() || "_-./+=:,@%".contains(c);
     if !text.is_empty() && text.chars().all(plain) {
         return text;

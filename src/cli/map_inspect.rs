@@ -47,12 +47,12 @@ pub fn summary(map: &Map) -> String {
     .unwrap();
     writeln!(
         w,
-        "  grid {} x {} (interior {iw} x {ih}, one-hot length {}), {} free cells, {} tasks",
+        "  grid {} x {} (interior {iw} x {ih}, one-hot length {}), {}, {}",
         map.width,
         map.height,
         map.size_m(),
-        map.cells.len(),
-        map.n_tasks()
+        counted(map.cells.len(), "free cell"),
+        counted(map.n_tasks(), "task")
     )
     .unwrap();
     for (k, f) in fields.iter().enumerate() {
@@ -94,6 +94,9 @@ pub fn summary(map: &Map) -> String {
                 .unwrap();
             }
         }
+        None if map.n_tasks() < 2 => {
+            writeln!(w, "  no oracle regions, and one task: nothing to share").unwrap();
+        }
         None => {
             writeln!(w, "  no oracle regions; the computed oracle shares:").unwrap();
             for (i, j) in pairs(map.n_tasks()) {
@@ -102,6 +105,15 @@ pub fn summary(map: &Map) -> String {
         }
     }
     s
+}
+
+/// `n` and `thing`, plural unless one.
+fn counted(n: usize, thing: &str) -> String {
+    if n == 1 {
+        format!("1 {thing}")
+    } else {
+        format!("{n} {thing}s")
+    }
 }
 
 fn count_shared(o: &Oracle, map: &Map, i: usize, j: usize) -> usize {

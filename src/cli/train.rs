@@ -65,13 +65,20 @@ pub fn run(args: Args, stop: &sef::Stop) -> sef::Result<()> {
     for w in path_length_warnings(&run.map, run.config.max_steps) {
         warn!("warning: {} ({})", w, run.map.name);
     }
+    let (from_iteration, from_steps) = (run.iteration, run.env_steps);
     run.train_with_progress(&folder, stop, progress)?;
+    // A resumed run says what this call trained, and where the run now stands.
+    let resumed = if from_iteration > 0 {
+        format!(" from iteration {from_iteration} to {}", run.iteration)
+    } else {
+        String::new()
+    };
     outln!(
-        "trained {} on {} for {} iterations ({} env steps) in {:.1} s -> {}",
+        "trained {} on {} for {} iterations{resumed} ({} env steps) in {:.1} s -> {}",
         run.config.method,
         run.map.name,
-        run.iteration,
-        run.env_steps,
+        run.iteration - from_iteration,
+        run.env_steps - from_steps,
         start.elapsed().as_secs_f64(),
         out.display()
     )

@@ -51,7 +51,8 @@ pub fn distance_fields(map: &Map) -> Vec<DistanceField> {
 }
 
 /// Redundant steps of one episode, our definition: actions taken + remaining distance at
-/// the end - distance from the start (0 for an optimal episode). `states` holds s_0..s_n.
+/// the end - distance from the start (0 for an optimal episode, but 1 for one started on its
+/// own goal, which one action ends: spec §9.4b). `states` holds s_0..s_n.
 pub fn redundant_steps(field: &DistanceField, states: &[usize]) -> f32 {
     let n = states.len() - 1;
     n as f32 + field.at(states[n]) as f32 - field.at(states[0]) as f32

@@ -31,7 +31,8 @@ use crate::stop::Stop;
 
 /// Bumped whenever the layout changes; newer checkpoints are refused, not misread. Format 3
 /// records the length and fingerprint of every file it holds (networks, optimizer states,
-/// map, tables), so a file copied in from another run is refused, naming it; format 2
+/// map, tables), so a file copied in from another run, added or removed is refused, naming
+/// it, and (since its `digest`) a fingerprint of its meta.json itself; format 2
 /// carries the start table (`starts.txt`); formats 1 and 2 still load, checking what they
 /// recorded.
 pub const FORMAT_VERSION: u32 = 3;
@@ -58,6 +59,69 @@ struct Meta {
     /// checked on load; format 2 recorded the tables only, format 1 none.
     #[serde(default)]
     files: BTreeMap<String, Stamp>,
+    /// The fingerprint of this record itself without this field (as written: pretty JSON),
+    /// checked on load, so an edit of any value here (the iteration, a generator's state,
+    /// a file's stamp) is refused. Checkpoints written before it have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    digest: Option<String>,
+}
+
+impl Meta {
+    /// The record as written: pretty JSON with its own [`Meta::digest`].
+    fn to_json(mut self) -> String {
+        self.digest = None;
+        let digest = fingerprint(serde_json::to_string_pretty(&self).expect("meta serializes").as_bytes());
+        self.digest = Some(digest);
+        serde_json::to_string_pretty(&self).expect("meta serializes")
+    }
+
+    /// Checks the record against its own digest, if it has one (`path`: its file).
+    fn check_digest(mut self, path: &Path) -> Result<Self> {
+        if let Some(want) = self.digest.take() {
+            let got = fingerprint(serde_json::to_string_pretty(&self).expect("meta serializes").as_bytes());
+            if got != want {
+                return Err(Error::invalid(
+                    path.display().to_string(),
+                    format!(
+                        "its values have fingerprint {got}, but it records {want}: meta.json was edited (an iteration, a generator's state, a file's stamp): restore it"
+                    ),
+                ));
+            }
+        }
+        Ok(self)
+    }
+}
+
+/// Checks that checkpoint folder `dir` holds exactly the files its record stamps: none
+/// missing (a start table removed would fall back to the map's), none added (a network of
+/// another run dropped in beside).
+fn check_listing(dir: &Path, stamps: &BTreeMap<String, Stamp>) -> Result<()> {
+    fn walk(dir: &Path, prefix: &str, out: &mut Vec<String>) -> Result<()> {
+        for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?.flatten() {
+            let name = format!("{prefix}{}", e.file_name().to_string_lossy());
+            if e.path().is_dir() {
+                walk(&e.path(), &format!("{name}/"), out)?;
+            } else if name != "meta.json" {
+                out.push(name);
+            }
+        }
+        Ok(())
+    }
+    let mut held = Vec::new();
+    walk(dir, "", &mut held)?;
+    if let Some(extra) = held.iter().find(|f| !stamps.contains_key(*f)) {
+        return Err(Error::invalid(
+            dir.join(extra).display().to_string(),
+            "not recorded by the checkpoint's meta.json, which records every file it holds: the file was put there from elsewhere; remove it",
+        ));
+    }
+    if let Some(gone) = stamps.keys().find(|f| !dir.join(f).is_file()) {
+        return Err(Error::invalid(
+            dir.join(gone).display().to_string(),
+            "recorded by the checkpoint's meta.json but missing: the checkpoint is damaged; restore the file",
+        ));
+    }
+    Ok(())
 }
 
 /// What a file held when the checkpoint was written.
@@ -249,6 +313,7 @@ fn files(run: &Run, optimizer_state: bool) -> (Meta, impl Iterator<Item = Result
         config: run.config.clone(),
         optimizer_state,
         files: BTreeMap::new(),
+        digest: None,
     };
     (meta, nets.chain(texts))
 }
@@ -265,7 +330,7 @@ fn with_meta(mut meta: Meta, files: impl Iterator<Item = Result<File>>) -> impl 
     });
     let json = std::iter::once_with(move || {
         meta.files = stamps.take();
-        let json = serde_json::to_string_pretty(&meta).expect("meta serializes");
+        let json = meta.to_json();
         Ok(("meta.json".to_string(), Bytes::from_bytes_vec(json.into_bytes())))
     });
     stamped.chain(json)
@@ -308,6 +373,18 @@ pub fn completed_iterations(dir: &Path) -> Option<usize> {
 /// The checkpoint folder for `path`: a checkpoint folder itself, or a run folder holding
 /// one; when a crash fell between the two renames of a save, the previous checkpoint.
 pub fn resolve(path: &Path) -> Result<PathBuf> {
+    // A save moves a complete checkpoint in whole: one without its meta.json is damaged,
+    // not the crash between the two renames (when `checkpoint/` is not there at all).
+    let current = path.join("checkpoint");
+    if current.is_dir() && !current.join("meta.json").is_file() && !path.join("meta.json").is_file() {
+        return Err(Error::invalid(
+            current.display().to_string(),
+            format!(
+                "holds no meta.json, which every checkpoint has: it is damaged; restore it, or move {} in its place to go on from the checkpoint before it",
+                previous(&current).display()
+            ),
+        ));
+    }
     let candidates = [
         path.to_path_buf(),
         path.join("checkpoint"),
@@ -356,6 +433,10 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
             format!("corrupt checkpoint metadata: {e}"),
         )
     })?;
+    let meta = meta.check_digest(&meta_path)?;
+    if meta.format_version >= 3 {
+        check_listing(&dir, &meta.files)?;
+    }
 
     let map_path = dir.join("map.toml");
     let map = Map::parse_as(

@@ -119,9 +119,11 @@ fn experiment_runs_resumes_and_reports() {
     lines[1] = fields.join(",");
     let marked = lines.join("\n") + "\n";
     std::fs::write(&saved, &marked).unwrap();
-    // The checkpoint's stamp of its curves must follow the edit, or the resume refuses them.
+    // The checkpoint's stamp of its curves must follow the edit, or the resume refuses them,
+    // and its record loses its own digest (as one written before it had one).
     let meta_path = cell.join("checkpoint/meta.json");
     let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&meta_path).unwrap()).unwrap();
+    meta.as_object_mut().unwrap().remove("digest").unwrap();
     meta["files"]["curves.csv"] = serde_json::json!({
         "bytes": marked.len(),
         "fingerprint": sef::files::fingerprint(marked.as_bytes()),

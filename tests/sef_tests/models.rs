@@ -41,9 +41,14 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     out
 }
 
-/// A checkpoint's meta.json without the fingerprints of its network files.
+/// A checkpoint's meta.json without the fingerprints of its network files (nor its own
+/// digest, which covers them).
 fn without_net_fingerprints(meta: &[u8]) -> serde_json::Value {
     let mut meta: serde_json::Value = serde_json::from_slice(meta).unwrap();
+    assert!(
+        meta.as_object_mut().unwrap().remove("digest").is_some(),
+        "meta.json has its digest"
+    );
     for (name, file) in meta["files"].as_object_mut().expect("meta.json lists its files") {
         if name.ends_with(".bpk") {
             file.as_object_mut().unwrap().remove("fingerprint");

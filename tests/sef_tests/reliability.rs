@@ -1006,6 +1006,46 @@ fn messages_a_user_pastes_are_shell_words_and_a_file_is_named_as_one() {
         .status()
         .unwrap();
     assert!(pasted.success(), "the hint's path does not paste: {quoted}");
+    // A relative name that starts with `-` pastes as a path, not an option.
+    let o = sef_command()
+        .current_dir(dir.path())
+        .args([
+            "train",
+            "--quiet",
+            "--config",
+            config.to_str().unwrap(),
+            "--iterations",
+            "1",
+            "--out=-run",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let o = sef_command()
+        .current_dir(dir.path())
+        .args([
+            "train",
+            "--quiet",
+            "--config",
+            config.to_str().unwrap(),
+            "--iterations",
+            "1",
+            "--out=-run",
+        ])
+        .output()
+        .unwrap();
+    assert!(text(&o).contains("sef train --resume ./-run`"), "{}", text(&o));
+    // Resumed, a run says what this call trained.
+    let o = sef_command()
+        .current_dir(dir.path())
+        .args(["train", "--quiet", "--resume", "./-run", "--iterations", "3"])
+        .output()
+        .unwrap();
+    assert!(
+        text(&o).contains("for 2 iterations from iteration 1 to 3"),
+        "{}",
+        text(&o)
+    );
     // --out naming a file: said so, not the system's "File exists".
     let file = dir.path().join("a-file");
     std::fs::write(&file, "x").unwrap();
@@ -1047,6 +1087,72 @@ fn a_checkpoint_refuses_a_file_copied_in_from_another_run_naming_it() {
             assert!(
                 text(&o).contains(&format!("{file}: ")) && text(&o).contains("another run's"),
                 "{args:?}: {}",
+                text(&o)
+            );
+        }
+    }
+    // Nor may a file be added, one it records be missing, or its record itself be edited
+    // (the iteration, a generator's state, a file's stamp); and a checkpoint without its
+    // record is damaged, not the crash between a save's renames: the one before it is not
+    // taken in its place without a word.
+    fn edit(t: &Path, from: &str, to: &str) {
+        let meta = t.join("checkpoint/meta.json");
+        let text = std::fs::read_to_string(&meta).unwrap();
+        assert!(text.contains(from), "{from}");
+        std::fs::write(&meta, text.replacen(from, to, 1)).unwrap();
+    }
+    type Damage<'a> = (&'a str, &'a str, Box<dyn Fn(&Path)>);
+    let damages: Vec<Damage> = vec![
+        (
+            "added",
+            "nets/value_9.bpk",
+            Box::new(|t: &Path| {
+                std::fs::copy(
+                    t.join("checkpoint/nets/value_0.bpk"),
+                    t.join("checkpoint/nets/value_9.bpk"),
+                )
+                .unwrap();
+            }),
+        ),
+        (
+            "notes",
+            "notes.txt",
+            Box::new(|t: &Path| std::fs::write(t.join("checkpoint/notes.txt"), "x").unwrap()),
+        ),
+        (
+            "iteration",
+            "meta.json",
+            Box::new(|t: &Path| edit(t, "\"iteration\": 2", "\"iteration\": 1")),
+        ),
+        (
+            "stream",
+            "meta.json",
+            Box::new(|t: &Path| edit(t, "\"word_pos\": ", "\"word_pos\": 1")),
+        ),
+        (
+            "gone",
+            "curves.csv",
+            Box::new(|t: &Path| std::fs::remove_file(t.join("checkpoint/curves.csv")).unwrap()),
+        ),
+        (
+            "no-meta",
+            "checkpoint",
+            Box::new(|t: &Path| std::fs::remove_file(t.join("checkpoint/meta.json")).unwrap()),
+        ),
+    ];
+    for (name, named, damage) in &damages {
+        let target = dir.path().join(format!("a-{name}"));
+        copy_dir(&a, &target);
+        damage(&target);
+        for args in [
+            vec!["eval", "--checkpoint", target.to_str().unwrap()],
+            vec!["train", "--quiet", "--resume", target.to_str().unwrap()],
+        ] {
+            let o = sef_command().args(&args).output().unwrap();
+            assert_eq!(o.status.code(), Some(1), "{name} {args:?}: {}", text(&o));
+            assert!(
+                text(&o).contains(&format!("{named}: ")),
+                "{name} {args:?}: {}",
                 text(&o)
             );
         }
