@@ -67,8 +67,8 @@ struct Meta {
 }
 
 impl Meta {
-    /// The record as written: pretty JSON with its own [`Meta::digest`].
-    fn to_json(mut self) -> String {
+    /// The record as written: pretty JSON with its own `digest`.
+    fn into_json(mut self) -> String {
         self.digest = None;
         let digest = fingerprint(serde_json::to_string_pretty(&self).expect("meta serializes").as_bytes());
         self.digest = Some(digest);
@@ -330,7 +330,7 @@ fn with_meta(mut meta: Meta, files: impl Iterator<Item = Result<File>>) -> impl 
     });
     let json = std::iter::once_with(move || {
         meta.files = stamps.take();
-        let json = meta.to_json();
+        let json = meta.into_json();
         Ok(("meta.json".to_string(), Bytes::from_bytes_vec(json.into_bytes())))
     });
     stamped.chain(json)
