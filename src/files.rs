@@ -132,14 +132,40 @@ pub fn is_bookkeeping(name: &str) -> bool {
     name == LOCK_FILE || name == CELLS_LOCK || is_temporary(name)
 }
 
-/// Removes the temporaries in `dir` that no thread of this process is writing: a killed
-/// process's leftovers.
-fn remove_stale_temporaries(dir: &Path) {
+/// Whether process `pid` is running (where the system cannot tell, it is taken to be).
+fn alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new(&format!("/proc/{pid}")).exists()
+    } else {
+        true
+    }
+}
+
+/// Removes the temporaries in `dir` (those for `name` only, if given) that no process is
+/// writing: a killed process's leftovers. Another live process's, and this one's in flight,
+/// stay (a report staging in a run folder while the run resumes, two commands starting in
+/// one new folder).
+pub fn remove_stale_temporaries(dir: &Path, name: Option<&str>) {
     let Ok(entries) = fs::read_dir(dir) else { return };
     let in_flight = lock_in_flight().clone();
+    let me = std::process::id();
     for e in entries.flatten() {
+        let file = e.file_name().to_string_lossy().into_owned();
+        if !is_temporary(&file) || name.is_some_and(|n| !file.ends_with(&format!("-{n}"))) {
+            continue;
+        }
+        let pid: u32 = file[".tmp-".len()..]
+            .split('-')
+            .next()
+            .and_then(|p| p.parse().ok())
+            .unwrap_or(0);
         let p = e.path();
-        if is_temporary(&e.file_name().to_string_lossy()) && !in_flight.contains(&p) {
+        let stale = if pid == me {
+            !in_flight.contains(&p)
+        } else {
+            !alive(pid)
+        };
+        if stale {
             let _ = fs::remove_dir_all(&p).or_else(|_| fs::remove_file(&p));
         }
     }
@@ -228,7 +254,7 @@ pub fn lock_folder(dir: &Path) -> Result<FolderLock> {
             file.set_len(0)
                 .and_then(|()| file.write_all(pid.as_bytes()))
                 .map_err(|e| Error::io(&path, e))?;
-            remove_stale_temporaries(dir);
+            remove_stale_temporaries(dir, None);
             Ok(FolderLock {
                 _file: file,
                 dir: dir.to_path_buf(),
@@ -358,6 +384,11 @@ pub fn replace_dir(staged: Staged, dest: &Path) -> Result<()> {
 /// Replaces folder `dest` (if any) by the complete folder `staged` and removes the old one:
 /// for folders with no history to keep (a model export).
 pub fn swap_dir(staged: Staged, dest: &Path) -> Result<()> {
+    // In one step where the system can: `dest` is the old folder or the new, at every instant.
+    if dest.is_dir() && exchange(staged.path(), dest).map_err(|e| Error::io(dest, e))? {
+        return Ok(());
+        // `staged`, now the replaced folder, is removed as it drops.
+    }
     let old = Staged::beside(dest)?;
     fs::remove_dir(old.path()).map_err(|e| Error::io(old.path(), e))?;
     if dest.exists() {
@@ -365,6 +396,39 @@ pub fn swap_dir(staged: Staged, dest: &Path) -> Result<()> {
     }
     fs::rename(staged.path(), dest).map_err(|e| Error::io(dest, e))
     // `old`, the replaced folder, is removed as it drops.
+}
+
+/// Swaps folders `a` and `b` atomically (Linux's `renameat2` with `RENAME_EXCHANGE`); false
+/// where the system cannot, for the caller's two renames.
+#[cfg(target_os = "linux")]
+fn exchange(a: &Path, b: &Path) -> std::io::Result<bool> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = |p: &Path| std::ffi::CString::new(p.as_os_str().as_bytes()).map_err(std::io::Error::other);
+    let (a, b) = (c(a)?, c(b)?);
+    // SAFETY: both are NUL-terminated paths that outlive the call; the call reads nothing else.
+    let r = unsafe {
+        libc::renameat2(
+            libc::AT_FDCWD,
+            a.as_ptr(),
+            libc::AT_FDCWD,
+            b.as_ptr(),
+            libc::RENAME_EXCHANGE,
+        )
+    };
+    if r == 0 {
+        return Ok(true);
+    }
+    let e = std::io::Error::last_os_error();
+    match e.raw_os_error() {
+        // An old kernel or a file system without the exchange.
+        Some(libc::ENOSYS | libc::EINVAL) => Ok(false),
+        _ => Err(e),
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn exchange(_: &Path, _: &Path) -> std::io::Result<bool> {
+    Ok(false)
 }
 
 /// `path` as the file system has it: absolute, its links and `.`/`..` resolved (the part

@@ -69,7 +69,7 @@ impl Kind {
             Kind::Export => format!("it evaluates (`sef eval --checkpoint {d}`) but cannot resume training"),
             Kind::Checkpoint => format!(
                 "it belongs to the run folder above it ({}), whose next save replaces it",
-                shell_quoted(dir.parent().unwrap_or(Path::new(".")))
+                shell_quoted(resolved(dir).parent().unwrap_or(Path::new("/")))
             ),
             Kind::Report => format!("its folder takes only a report (`sef report RUNS --out {d}`)"),
             Kind::Pictures => "its folder takes only pictures (`sef map show`, `sef show-policy`)".into(),
@@ -204,6 +204,26 @@ fn check_as(dir: &Path, kind: Kind, writer: Writer) -> Result<Held> {
         // create_dir's message: a file where a folder is to be made.
         create_dir(dir)?;
     }
+    if let Ok(target) = std::fs::read_link(dir) {
+        if !dir.exists() {
+            return Err(Error::invalid(
+                dir.display().to_string(),
+                format!(
+                    "is a link to {}, which does not exist: remove the link, or name another folder",
+                    target.display()
+                ),
+            ));
+        }
+        if writer == Writer::Cell {
+            return Err(Error::invalid(
+                dir.display().to_string(),
+                format!(
+                    "is a link (to {}): an experiment's cells are folders of its own; remove the link",
+                    target.display()
+                ),
+            ));
+        }
+    }
     let found = held(dir)?;
     match &found {
         Held::Is(k) if *k == kind => {}
@@ -261,15 +281,44 @@ fn not_sefs(dir: &Path, name: &str, kind: Kind) -> Error {
 }
 
 /// Whether a report may go into `dir`, one of the folders it reports on: a run's, an
-/// experiment's or a report's folder, or a plain folder of runs that holds no report.md of
-/// its own (sef's would make it a report's).
+/// experiment's or a report's folder, or a plain folder that holds only folders (of runs):
+/// none of its files could be replaced or removed by the report. Like any other, it is not
+/// inside a folder sef wrote, unless it is an experiment's cell.
 pub fn check_report_input(dir: &Path) -> Result<()> {
-    match held(dir)? {
-        Held::Is(Kind::Run | Kind::Experiment | Kind::Report) | Held::Nothing => Ok(()),
-        Held::Foreign(_) if !dir.join("report.md").exists() => Ok(()),
-        Held::Foreign(_) => Err(not_sefs(dir, "report.md", Kind::Report)),
-        Held::Is(k) => Err(another_kind(dir, k, Kind::Report)),
+    let found = held(dir)?;
+    match &found {
+        Held::Is(Kind::Run | Kind::Experiment | Kind::Report) | Held::Nothing => {}
+        Held::Foreign(_) => {
+            let file = entries(dir)?
+                .into_iter()
+                .find(|e| !is_bookkeeping(e) && !dir.join(e).is_dir());
+            if let Some(file) = file {
+                return Err(not_sefs(dir, &file, Kind::Report));
+            }
+        }
+        Held::Is(k) => return Err(another_kind(dir, *k, Kind::Report)),
     }
+    match around(dir)? {
+        Some((outer, Kind::Experiment)) if found == Held::Is(Kind::Run) && resolved(dir).parent() == Some(&outer) => {
+            Ok(())
+        }
+        Some((outer, k)) => Err(Error::invalid(
+            dir.display().to_string(),
+            format!(
+                "is inside {} ({}), {}: write the report elsewhere (--out)",
+                outer.display(),
+                k.what(),
+                k.holds()
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Whether run folder `dir` holds nothing but its record (and sef's locks and temporaries):
+/// a run that wrote nothing yet.
+pub fn bare(dir: &Path) -> Result<bool> {
+    Ok(entries(dir)?.iter().all(|e| e == RECORD || is_bookkeeping(e)))
 }
 
 /// Whether a command may write something new of `kind` into `dir` ([`check_as`]), writing

@@ -80,6 +80,8 @@ pub fn write_report(runs: &[RunData], out: &Path, opts: &ReportOptions, stop: &S
     // A new folder becomes a report's: its record is staged with the files and lands first.
     let record = kind::held(out)? == Held::Nothing;
     create_dir(out)?;
+    // What a killed report left in its folder goes first.
+    crate::files::remove_stale_temporaries(out, None);
     let staged = Staged::beside(&out.join("report"))?;
     if record {
         kind::mark(staged.path(), Kind::Report)?;

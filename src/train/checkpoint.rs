@@ -213,6 +213,11 @@ pub fn export(run: &Run, out: &Path, stop: &Stop) -> Result<()> {
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         create_dir(parent)?;
     }
+    // What a killed export left beside it goes first.
+    crate::files::remove_stale_temporaries(
+        out.parent().unwrap_or(Path::new("/")),
+        out.file_name().and_then(|n| n.to_str()),
+    );
     let staged = Staged::beside(out)?;
     let dir = staged.path();
     kind::mark(dir, Kind::Export)?;
@@ -376,7 +381,8 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
     // A save moves a complete checkpoint in whole: one without its meta.json is damaged,
     // not the crash between the two renames (when `checkpoint/` is not there at all).
     let current = path.join("checkpoint");
-    if current.is_dir() && !current.join("meta.json").is_file() && !path.join("meta.json").is_file() {
+    let there = std::fs::symlink_metadata(&current).is_ok();
+    if there && !current.join("meta.json").is_file() && !path.join("meta.json").is_file() {
         return Err(Error::invalid(
             current.display().to_string(),
             format!(

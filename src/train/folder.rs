@@ -19,7 +19,7 @@ use crate::provenance::{Identity, RUN_RECORD, RunRecord, changed_keys};
 pub fn claim_fresh_folder(out: &Path, force: bool) -> Result<(FolderLock, Option<PathBuf>)> {
     let found = kind::check(out, Kind::Run)?;
     let resumable = checkpoint::resolve(out).is_ok();
-    if found == Held::Nothing || !(resumable || out.join(RUN_RECORD).exists()) {
+    if found == Held::Nothing || kind::bare(out)? {
         kind::mark(out, Kind::Run)?;
         return Ok((lock_folder(out)?, None));
     }
@@ -86,7 +86,10 @@ pub fn resume(dir: &Path, iterations: Option<usize>, backend: Option<Backend>) -
         // before its first checkpoint has nothing to continue.
         Err(e) => {
             check_not_busy(dir)?;
-            if dir.join(RUN_RECORD).is_file() {
+            let saved = ["checkpoint", "checkpoint.prev"]
+                .iter()
+                .any(|c| std::fs::symlink_metadata(dir.join(c)).is_ok());
+            if dir.join(RUN_RECORD).is_file() && !saved {
                 return Err(Error::invalid(
                     dir.display().to_string(),
                     format!(

@@ -17,7 +17,10 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
         for e in entries.flatten() {
             let p = e.path();
             let rel = p.strip_prefix(root).unwrap().to_path_buf();
-            if p.is_dir() {
+            if let Ok(target) = std::fs::read_link(&p) {
+                // A link: where it points.
+                out.insert(rel, target.display().to_string().into_bytes());
+            } else if p.is_dir() {
                 out.insert(rel.join(""), Vec::new());
                 walk(&p, root, out);
             } else {
@@ -460,4 +463,121 @@ fn a_run_stopped_before_its_first_checkpoint_says_there_is_nothing_to_continue()
     assert_unchanged(&run, &before, &text(&o));
     ok(&[&fresh[..], &["--force"]].concat());
     assert!(run.join("checkpoint/meta.json").is_file());
+}
+
+#[test]
+fn links_plain_folders_and_damaged_checkpoints_at_the_edges() {
+    let f = fixtures();
+    let root = f.root.path();
+    let kinds = root.join("kinds");
+    let s = |p: &Path| p.display().to_string();
+    let map = f.map.clone();
+    let exp = s(&f.experiment);
+    // An experiment's cell that is a link (to another experiment's cell) is refused, and the
+    // other experiment is left as it was.
+    let other = root.join("other");
+    copy_dir(&kinds.join("experiment"), &other);
+    let linked = root.join("linked");
+    std::fs::create_dir(&linked).unwrap();
+    std::fs::copy(other.join(".sef-folder"), linked.join(".sef-folder")).unwrap();
+    std::os::unix::fs::symlink(other.join("z-e2-s1"), linked.join("z-e2-s1")).unwrap();
+    let before = snapshot(&other);
+    let o = sef(&["experiment", "--quiet", &exp, "--out", &s(&linked)]);
+    assert!(!o.status.success() && text(&o).contains("is a link"), "{}", text(&o));
+    assert_unchanged(&other, &before, &text(&o));
+    // A link to nowhere as --out: said so.
+    std::os::unix::fs::symlink(root.join("nowhere"), root.join("dangling")).unwrap();
+    let o = sef(&["map", "show", &map, "--out", &s(&root.join("dangling"))]);
+    assert!(
+        !o.status.success() && text(&o).contains("which does not exist"),
+        "{}",
+        text(&o)
+    );
+    // A report into a plain folder of runs with files of its own, or one inside a report.
+    let plain = root.join("plain");
+    copy_dir(&f.run, &plain.join("r1"));
+    std::fs::write(plain.join("returns_mine.png"), "mine").unwrap();
+    let before = snapshot(&plain);
+    let o = sef(&["report", &s(&plain)]);
+    assert!(
+        !o.status.success() && text(&o).contains("`returns_mine.png`"),
+        "{}",
+        text(&o)
+    );
+    assert_unchanged(&plain, &before, &text(&o));
+    copy_dir(&f.run, &kinds.join("report/sub/r1"));
+    let o = sef(&["report", &s(&kinds.join("report/sub"))]);
+    assert!(!o.status.success() && text(&o).contains("is inside"), "{}", text(&o));
+    // A run record beside files of the user's: a fresh run does not overwrite them.
+    let claimed = root.join("claimed");
+    std::fs::create_dir(&claimed).unwrap();
+    std::fs::copy(kinds.join("run/.sef-folder"), claimed.join(".sef-folder")).unwrap();
+    std::fs::write(claimed.join("config.toml"), "mine").unwrap();
+    let o = sef(&[
+        "train",
+        "--quiet",
+        "--map",
+        &map,
+        "--rollouts",
+        "2",
+        "--iterations",
+        "2",
+        "--out",
+        &s(&claimed),
+    ]);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(claimed.join("config.toml")).unwrap(), "mine");
+    // A `checkpoint` that is a file, or a link to nowhere, is damage: the previous one is not
+    // taken in its place, and a resume does not destroy it.
+    for (name, damage) in [("file", 0), ("link", 1)] {
+        let run = root.join(format!("damaged-{name}"));
+        copy_dir(&f.run, &run);
+        std::fs::remove_dir_all(run.join("checkpoint")).unwrap();
+        if damage == 0 {
+            std::fs::write(run.join("checkpoint"), "x").unwrap();
+        } else {
+            std::os::unix::fs::symlink(root.join("nowhere"), run.join("checkpoint")).unwrap();
+        }
+        let before = snapshot(&run);
+        for args in [
+            vec!["eval", "--checkpoint", &*s(&run)],
+            vec!["train", "--quiet", "--resume", &*s(&run)],
+        ] {
+            let o = sef(&args);
+            assert!(
+                !o.status.success() && text(&o).contains("checkpoint: holds no meta.json"),
+                "{}",
+                text(&o)
+            );
+        }
+        assert_unchanged(&run, &before, name);
+    }
+    // A checkpoint named through a link is refused naming its run's folder.
+    std::os::unix::fs::symlink(kinds.join("run/checkpoint"), root.join("ckpt")).unwrap();
+    let o = sef(&["map", "show", &map, "--out", &s(&root.join("ckpt"))]);
+    assert!(
+        text(&o).contains(&format!("({})", s(&kinds.join("run")))),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn a_lock_removes_a_dead_process_temporaries_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut live = std::process::Command::new("sleep").arg("30").spawn().unwrap();
+    let theirs = dir.path().join(format!(".tmp-{}-0-curves.png", live.id()));
+    std::fs::write(&theirs, "being written").unwrap();
+    let mine = dir.path().join(".tmp-notes");
+    std::fs::write(&mine, "a user's").unwrap();
+    drop(sef::files::lock_folder(dir.path()).unwrap());
+    assert!(
+        theirs.exists() && mine.exists(),
+        "a live process's temporary, or a user's file, removed"
+    );
+    live.kill().unwrap();
+    live.wait().unwrap();
+    drop(sef::files::lock_folder(dir.path()).unwrap());
+    assert!(!theirs.exists(), "a dead process's temporary stays");
+    assert!(mine.exists());
 }
