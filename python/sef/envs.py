@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from sef._sef import ACTIONS, DEFAULT_MAX_STEPS, TaskWorld
+from sef._sef import ACTIONS, DEFAULT_MAX_STEPS, TaskWorld, _seed
 from sef.errors import InvalidInputError
 from sef.picture import Picture
 
@@ -79,14 +79,19 @@ class GridWorld(gymnasium.Env[Union[int, np.int64], SupportsIndex]):
         return {"position": self._world.position(cell), "distance": self._world.distance(cell)}
 
     def reset(
-        self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None
+        self, *, seed: Optional[Index] = None, options: Optional[dict[str, Any]] = None
     ) -> tuple[int, dict[str, Any]]:
+        # Both checked before anything changes: a whole number in 0..2**64 as every seed,
+        # numpy's integers included (Gymnasium's own check takes Python ints only).
         start = start_option(options)
-        super().reset(seed=seed)
-        if seed is None and not self._seeded:
+        if start is not None:
+            start = self._world.start(start)
+        checked = None if seed is None else _seed(seed)
+        super().reset(seed=checked)
+        if checked is None and not self._seeded:
             # Gymnasium seeded the generator from the OS: the schedule's seed comes from it.
-            seed = int(self.np_random.integers(2**63))
-        cell = self._world.reset(seed, start)
+            checked = int(self.np_random.integers(2**63))
+        cell = self._world.reset(checked, start)
         self._cell, self._seeded = cell, True
         return cell, self._info(cell)
 

@@ -11,6 +11,12 @@ class InvalidInputError(SefError, ValueError):
     """Bad input: a map, config, start table or argument, named with what was expected."""
 
 
+class InvalidTypeError(InvalidInputError, TypeError):
+    """An argument of the wrong type (a str where a number is expected, a bool where a
+    count is): an ``InvalidInputError`` that is also the ``TypeError`` Python raises for
+    wrong types, so ``except TypeError`` and ``except ValueError`` both catch it."""
+
+
 class MissingFileError(SefError, FileNotFoundError):
     """A file or folder sef was asked to read does not exist."""
 

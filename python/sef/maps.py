@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from sef._sef import Map
-from sef.errors import InvalidInputError
+from sef.errors import InvalidInputError, InvalidTypeError
 
 ROOT = Path(__file__).parent / "_paper"
 _MAPS = ROOT / "configs" / "maps"
@@ -33,7 +33,10 @@ DEFAULT = "map1"
 
 
 def _known(name: object, what: str, names: tuple[str, ...]) -> str:
-    if not isinstance(name, str) or name not in names:
+    if not isinstance(name, str):
+        got = "None" if name is None else f"{type(name).__name__} {name!r}"
+        raise InvalidTypeError(f"{what}: expected a str, one of {', '.join(names)}, got {got}")
+    if name not in names:
         raise InvalidInputError(f"{what}: expected one of {', '.join(names)}, got {name!r}")
     return name
 

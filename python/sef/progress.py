@@ -6,6 +6,7 @@ instead."""
 from __future__ import annotations
 
 import importlib
+import inspect
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -71,6 +72,30 @@ class _Lines:
         pass
 
 
+def _callback(progress: Callable[..., object]) -> Callback:
+    """A callable ``progress``, checked before any work starts: it is called with one
+    positional argument, each iteration's dict, so its signature (where Python can read
+    it) must take one. A class whose signature cannot be read (``int``) is refused too: a
+    built-in class is no callback."""
+    try:
+        signature = inspect.signature(progress)
+    except (ValueError, TypeError):
+        if isinstance(progress, type):
+            raise InvalidInputError(
+                f"progress: expected a callable taking each iteration's dict, got the class {progress.__name__}"
+            ) from None
+        return progress
+    try:
+        signature.bind(object())
+    except TypeError:
+        name = getattr(progress, "__name__", type(progress).__name__)
+        raise InvalidInputError(
+            f"progress: expected a callable taking one positional argument (each iteration's dict), got {name} "
+            f"with signature {signature}"
+        ) from None
+    return progress
+
+
 @contextmanager
 def display(progress: object, what: str) -> Iterator[Optional[Callback]]:
     """The callback for a ``progress`` argument: None or True, the display; False, none; a
@@ -79,7 +104,7 @@ def display(progress: object, what: str) -> Iterator[Optional[Callback]]:
         yield None
         return
     if callable(progress):
-        yield progress
+        yield _callback(progress)
         return
     if progress is not None and progress is not True:
         raise InvalidInputError(

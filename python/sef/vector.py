@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Optional, SupportsIndex, Union
 
 import gymnasium
@@ -12,9 +13,10 @@ import numpy.typing as npt
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
+from typing_extensions import TypeGuard
 
-from sef._sef import ACTIONS, VectorWorld
-from sef.errors import InvalidInputError
+from sef._sef import ACTIONS, VectorWorld, _seed
+from sef.errors import InvalidInputError, InvalidTypeError
 
 if TYPE_CHECKING:
     from typing_extensions import Unpack
@@ -22,6 +24,19 @@ if TYPE_CHECKING:
     from sef.types import EnvSettings, Index, MapArg
 
 Cells = npt.NDArray[np.int64]
+
+
+def _is_whole(value: object) -> TypeGuard[SupportsIndex]:
+    """A whole number as sef takes one: ``__index__`` (numpy's integers too), not a bool and
+    not an array of one or more dimensions (numpy's arrays have ``__index__``)."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "iu"
+    return isinstance(value, SupportsIndex) and not isinstance(value, (bool, np.bool_))
+
+
+def _given(value: object) -> str:
+    """What a refused argument was, as the engine says it: its type and repr."""
+    return "None" if value is None else f"{type(value).__name__} {value!r}"
 
 
 class VectorGridWorld(gymnasium.vector.VectorEnv[Cells, npt.NDArray[np.integer[Any]], npt.NDArray[Any]]):
@@ -63,7 +78,8 @@ class VectorGridWorld(gymnasium.vector.VectorEnv[Cells, npt.NDArray[np.integer[A
         self._seeded = False
 
     def _seeds(self, seed: object) -> Optional[list[Any]]:
-        """One seed per sub-environment, or None."""
+        """One seed per sub-environment, or None; the engine checks each (a whole number
+        in 0..2**64)."""
         n_tasks = self.map.n_tasks
         if seed is None:
             if self._seeded:
@@ -71,21 +87,27 @@ class VectorGridWorld(gymnasium.vector.VectorEnv[Cells, npt.NDArray[np.integer[A
             # As GridWorld: the first reset without a seed draws one, here per copy.
             drawn = self.np_random.integers(2**63, size=self.copies)
             return [int(drawn[i // n_tasks]) for i in range(self.num_envs)]
-        if isinstance(seed, (list, tuple, np.ndarray)):
+        if isinstance(seed, np.ndarray) and seed.ndim == 1 or isinstance(seed, (list, tuple)):
             return list(seed)
-        if isinstance(seed, SupportsIndex) and not isinstance(seed, bool):
-            return [int(seed) + i // n_tasks for i in range(self.num_envs)]
-        raise InvalidInputError(f"seed: expected None, a whole number or one per environment, got {seed!r}")
+        if _is_whole(seed):
+            return [_seed(seed) + i // n_tasks for i in range(self.num_envs)]
+        raise InvalidTypeError(
+            f"seed: expected None, a whole number or one per environment (a list or a 1-D array), got "
+            f"{_given(seed)}"
+        )
 
     def reset(
-        self, *, seed: Union[int, list[int], None] = None, options: Optional[dict[str, Any]] = None
+        self,
+        *,
+        seed: Union[Index, Sequence[Index], npt.NDArray[np.integer[Any]], None] = None,
+        options: Optional[dict[str, Any]] = None,
     ) -> tuple[Cells, dict[str, Any]]:
         starts = self._starts(options)
         seeds = self._seeds(seed)
-        if isinstance(seed, SupportsIndex) and not isinstance(seed, bool) and int(seed) >= 0:
-            # As a gymnasium.Env's reset(seed=s): the generator restarts from s.
-            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(int(seed))
         obs, info = self._world.reset(seeds, starts)
+        if _is_whole(seed):
+            # As a gymnasium.Env's reset(seed=s): the generator restarts from s.
+            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(_seed(seed))
         self._seeded = True
         return obs, self._info(*info)
 
@@ -99,17 +121,21 @@ class VectorGridWorld(gymnasium.vector.VectorEnv[Cells, npt.NDArray[np.integer[A
         starts = options.get("start")
         if starts is None:
             return None
-        if not isinstance(starts, (list, tuple, np.ndarray)) or len(starts) != self.num_envs:
+        # A list or tuple of starts, or an array of cells [n] or of (x, y) rows [n, 2].
+        array = isinstance(starts, np.ndarray) and starts.ndim in (1, 2)
+        if not (array or isinstance(starts, (list, tuple))) or len(starts) != self.num_envs:
             raise InvalidInputError(
-                f"options['start']: expected {self.num_envs} starts (one per environment), got {starts!r}"
+                f"options['start']: expected {self.num_envs} starts (one per environment: a list, or an int array "
+                f"[{self.num_envs}] of cells or [{self.num_envs}, 2] of (x, y)), got {_given(starts)}"
             )
         return list(starts)
 
     def step(
         self, actions: npt.NDArray[np.integer[Any]]
     ) -> tuple[Cells, npt.NDArray[np.float32], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
-        # The common case, an int64 array of the right shape, goes straight to the engine
-        # (which checks the range): at a few environments the checks are the step's cost.
+        # The common case, an int64 array of the right shape (any strides), goes straight to
+        # the engine (which checks the range): at a few environments the checks are the
+        # step's cost.
         fast = type(actions) is np.ndarray and actions.dtype == np.int64 and actions.shape == (self.num_envs,)
         checked: npt.NDArray[np.int64] = actions if fast else self._actions(actions)  # type: ignore[assignment]
         obs, rewards, terminated, truncated, position, distance = self._world.step(checked)
@@ -123,6 +149,10 @@ class VectorGridWorld(gymnasium.vector.VectorEnv[Cells, npt.NDArray[np.integer[A
                 f"actions: expected {self.num_envs} whole numbers in 0..7, got an array of shape {given.shape} "
                 f"and dtype {given.dtype}"
             )
+        # Checked before the cast, which would wrap a large unsigned action round.
+        bad = given[(given < 0) | (given >= len(ACTIONS))]
+        if bad.size:
+            raise InvalidInputError(f"actions: expected 0..{len(ACTIONS) - 1}, got {bad[0]}")
         return given.astype(np.int64)
 
     def _info(self, position: npt.NDArray[np.int64], distance: npt.NDArray[np.int64]) -> dict[str, Any]:

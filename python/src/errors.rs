@@ -18,6 +18,7 @@ fn class<'py>(py: Python<'py>, cell: &'static PyOnceLock<Py<PyType>>, name: &str
 }
 
 static INVALID: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static WRONG_TYPE: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static MISSING: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static FILE: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static BUSY: PyOnceLock<Py<PyType>> = PyOnceLock::new();
@@ -48,6 +49,15 @@ pub fn err(e: sef::Error) -> PyErr {
 /// Bad input to a binding's argument `what` (an `InvalidInputError`, a `ValueError`).
 pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> PyErr {
     err(sef::Error::invalid(what, message))
+}
+
+/// An argument `what` of the wrong type: a `sef.InvalidTypeError`, both an
+/// `InvalidInputError` and a `TypeError` (docs/python.md: wrong types raise `TypeError`).
+pub fn wrong_type(what: &str, message: impl std::fmt::Display) -> PyErr {
+    Python::attach(|py| match class(py, &WRONG_TYPE, "InvalidTypeError") {
+        Ok(ty) => PyErr::from_type(ty, (format!("{what}: {message}"),)),
+        Err(lookup) => lookup,
+    })
 }
 
 /// A panic caught at the boundary, as `sef.InternalError`: a bug, never the user's input.

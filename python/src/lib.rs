@@ -37,6 +37,8 @@ fn _sef(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // What pickled maps and environments are rebuilt by.
     m.add_function(wrap_pyfunction!(map::_map, m)?)?;
     m.add_function(wrap_pyfunction!(world::_task_world, m)?)?;
+    // The check of a seed argument, for the Python environments.
+    m.add_function(wrap_pyfunction!(world::_seed, m)?)?;
     m.add_function(wrap_pyfunction!(vector::_vector_world, m)?)?;
     // The package's version is this crate's (pyproject.toml takes it from Cargo.toml).
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

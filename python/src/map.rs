@@ -7,8 +7,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use sef::env::{DistanceField, Pos, distance_fields};
 
-use crate::errors::{OrRaise, guard};
-use crate::values::{count, path, shipped};
+use crate::errors::{OrRaise, guard, invalid};
+use crate::values::{MAP, path, shipped, whole};
 
 /// A map as plain Python values: its text, and the start table it names (resolved
 /// against the file it was read from, which a copy elsewhere no longer is beside).
@@ -38,12 +38,12 @@ impl Map {
         Map { map, fields }
     }
 
-    /// The map argument of a binding: a `sef.Map`, the path of a map file, or the name of
-    /// a map shipped in the package (`sef.maps`).
-    pub fn from_arg(obj: &Bound<'_, PyAny>) -> PyResult<sef::env::Map> {
+    /// The map argument `what` of a binding: a `sef.Map`, the path of a map file, or the
+    /// name of a map shipped in the package (`sef.maps`).
+    pub fn from_arg(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<sef::env::Map> {
         match obj.cast::<Map>() {
             Ok(map) => Ok(map.get().map.clone()),
-            Err(_) => sef::env::Map::load(&path("map", &shipped("sef.maps", obj)?)?).or_raise(),
+            Err(_) => sef::env::Map::load(&shipped(what, "sef.maps", MAP, obj)?).or_raise(),
         }
     }
 
@@ -70,14 +70,21 @@ impl Map {
     /// Reads and validates a map file.
     #[new]
     fn new(path: &Bound<'_, PyAny>) -> PyResult<Self> {
-        guard(|| Map::from_arg(path).map(Map::of))
+        guard(|| Map::from_arg("path", path).map(Map::of))
     }
 
     /// Parses and validates a map file's text; `origin` names it in errors.
     #[staticmethod]
-    #[pyo3(signature = (text, origin = "<string>"))]
-    fn parse(text: &str, origin: &str) -> PyResult<Self> {
-        guard(|| sef::env::Map::parse(text, origin).or_raise().map(Map::of))
+    #[pyo3(signature = (text, origin = None), text_signature = "(text, origin='<string>')")]
+    fn parse(text: &Bound<'_, PyAny>, origin: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        guard(|| {
+            let source = crate::values::text("text", "a map file's text (str)", text)?;
+            let origin = match origin {
+                Some(o) => crate::values::text("origin", "a str naming the text in errors", o)?,
+                None => "<string>".to_string(),
+            };
+            sef::env::Map::parse(&source, &origin).or_raise().map(Map::of)
+        })
     }
 
     /// One of the paper's maps shipped in the package, by name (`sef.maps.NAMES`).
@@ -238,8 +245,28 @@ pub fn _map(state: &Bound<'_, PyAny>) -> PyResult<Map> {
 #[pyfunction]
 pub fn house(side: &Bound<'_, PyAny>, tasks: &Bound<'_, PyAny>) -> PyResult<String> {
     guard(|| {
-        let (side, tasks) = (count("house side", side)?, count("house tasks", tasks)?);
-        let (side, tasks) = (side as usize, tasks as usize);
-        sef::env::house(side, tasks).or_raise()
+        let (side, tasks) = (whole("house side", side)?, whole("house tasks", tasks)?);
+        // The library's ranges and messages; a number no usize holds is outside them, and
+        // is refused with the library's message for its nearest one (0) but its own value.
+        let sides = sef::env::house::SIDES;
+        let Ok(side) = usize::try_from(side) else {
+            let range = format!("{}..={}", sides.start(), sides.end());
+            return Err(invalid("house side", format!("expected {range} cells, got {side}")));
+        };
+        let Ok(k) = usize::try_from(tasks) else {
+            return Err(match sef::env::house(side, 0) {
+                Err(sef::Error::Invalid { what, message }) => {
+                    let message = message
+                        .strip_suffix("got 0")
+                        .map_or(message.clone(), |m| format!("{m}got {tasks}"));
+                    invalid(what, message)
+                }
+                _ => invalid(
+                    "house tasks",
+                    format!("expected a whole number of at least 1, got {tasks}"),
+                ),
+            });
+        };
+        sef::env::house(side, k).or_raise()
     })
 }

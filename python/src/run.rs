@@ -16,7 +16,7 @@ use sef::tables::CellTables;
 use crate::background;
 use crate::errors::{OrRaise, guard, invalid};
 use crate::map::Map;
-use crate::values::{config_dict, count, size};
+use crate::values::{config_dict, count, flag, index, positive, size};
 
 /// A run (a run folder's checkpoint, or a model folder from `sef export`) at its latest
 /// iteration.
@@ -75,11 +75,7 @@ impl Run {
 
     fn task(&self, what: &str, task: &Bound<'_, PyAny>) -> PyResult<usize> {
         let n = self.map.get().map.n_tasks();
-        let k = count(what, task)? as usize;
-        if k >= n {
-            return Err(invalid(what, format!("the map has tasks 0..{}, not {k}", n - 1)));
-        }
-        Ok(k)
+        index(what, task, n, |k| format!("the map has tasks 0..{}, not {k}", n - 1))
     }
 }
 
@@ -202,27 +198,38 @@ impl Run {
     /// `sef eval`: each task's policy from `episodes` random starts (or one from every free
     /// cell), sampled (or greedy), seeded by `seed`. Returns its table's columns by name:
     /// task, episodes, success_rate, redundant_steps, return. Ctrl-C stops it (no results).
-    #[pyo3(signature = (episodes=None, *, greedy=false, every_cell=false, seed=None, threads=None))]
+    /// `greedy` and `every_cell` default to False (None stands for the default).
+    #[pyo3(
+        signature = (episodes=None, *, greedy=None, every_cell=None, seed=None, threads=None),
+        text_signature = "($self, episodes=None, *, greedy=False, every_cell=False, seed=None, threads=None)"
+    )]
     fn evaluate<'py>(
         &self,
         py: Python<'py>,
         episodes: Option<&Bound<'py, PyAny>>,
-        greedy: bool,
-        every_cell: bool,
+        greedy: Option<&Bound<'py, PyAny>>,
+        every_cell: Option<&Bound<'py, PyAny>>,
         seed: Option<&Bound<'py, PyAny>>,
         threads: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         guard(|| {
             // `sef eval`'s defaults: 100 episodes, seed 0.
-            let n = size("episodes", episodes)?.unwrap_or(100);
-            if n == 0 {
-                return Err(invalid("episodes", "must be at least 1"));
-            }
+            let n = episodes.map(|e| positive("episodes", e)).transpose()?;
+            let greedy = greedy.map(|g| flag("greedy", g)).transpose()?.unwrap_or(false);
+            let every_cell = every_cell.map(|e| flag("every_cell", e)).transpose()?.unwrap_or(false);
             let seed = seed.map(|s| count("seed", s)).transpose()?.unwrap_or(0);
-            let starts = if every_cell {
-                EvalStarts::EveryCell
-            } else {
-                EvalStarts::Random(n)
+            let starts = match (every_cell, n) {
+                (true, None) => EvalStarts::EveryCell,
+                (true, Some(n)) => {
+                    return Err(invalid(
+                        "episodes",
+                        format!(
+                            "episodes={n} with every_cell=True: every_cell runs one episode from every free cell of \
+                             each task; give episodes or every_cell=True, not both"
+                        ),
+                    ));
+                }
+                (false, n) => EvalStarts::Random(n.unwrap_or(100)),
             };
             let threads = background::threads(py, size("threads", threads)?)?;
             let evals = background::run(py, threads, None, |reporter: &background::Reporter<_>| {

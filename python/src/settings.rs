@@ -4,6 +4,8 @@
 
 use std::sync::Arc;
 
+use numpy::{PyUntypedArray, PyUntypedArrayMethods};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use sef::env::N_ACTIONS;
@@ -12,7 +14,7 @@ use sef::{Method, TrainConfig};
 use crate::episodes::Episodes;
 use crate::errors::{OrRaise, invalid};
 use crate::map::Map;
-use crate::values::{config, count, name, size, whole};
+use crate::values::{config, index, name, number, size, whole, wrong};
 
 /// The keyword arguments an environment takes besides its map: the config (a TOML file or
 /// a dict of its keys) and the keys of it that shape episodes, given over it.
@@ -58,19 +60,7 @@ impl<'py> Settings<'py> {
 
     /// A reward setting.
     fn reward(&self, key: &str) -> PyResult<Option<f32>> {
-        self.get(key)?
-            .map(|v| {
-                v.extract::<f32>().map_err(|_| {
-                    invalid(
-                        key,
-                        format!(
-                            "expected a number, got {}",
-                            v.repr().map_or_else(|_| "?".into(), |r| r.to_string())
-                        ),
-                    )
-                })
-            })
-            .transpose()
+        self.get(key)?.map(|v| Ok(number(key, &v)? as f32)).transpose()
     }
 
     /// The config and the map these settings give.
@@ -81,17 +71,14 @@ impl<'py> Settings<'py> {
         c.goal_reward = self.reward("goal_reward")?.unwrap_or(c.goal_reward);
         c.rollouts = size("rollouts", self.get("rollouts")?.as_ref())?.unwrap_or(c.rollouts);
         if let Some(s) = self.get("starts")? {
-            let text: String = s
-                .extract()
-                .map_err(|_| invalid("starts", "expected \"seeded\" or \"table\""))?;
-            c.starts = name("starts", &text)?;
+            c.starts = name("starts", &s)?;
         }
         // An environment trains nothing: no method's needs (an oracle's regions, Z's second
         // task) apply to it.
         c.method = Method::Independent;
         c.validate().or_raise()?;
         let map = match &self.map {
-            Some(m) => Map::from_arg(m)?,
+            Some(m) => Map::from_arg("map", m)?,
             None => sef::env::Map::load(&c.map).or_raise()?,
         };
         Ok((c, map))
@@ -125,47 +112,52 @@ impl<'py> Settings<'py> {
 
 /// A task number of a map, checked.
 pub fn task_of(map: &sef::env::Map, what: &str, task: &Bound<'_, PyAny>) -> PyResult<usize> {
-    let k = count(what, task)? as usize;
-    if k >= map.n_tasks() {
-        return Err(invalid(
-            what,
-            format!("map {} has tasks 0..{}, not {k}", map.name, map.n_tasks() - 1),
-        ));
-    }
-    Ok(k)
+    index(what, task, map.n_tasks(), |k| {
+        format!("map {} has tasks 0..{}, not {k}", map.name, map.n_tasks() - 1)
+    })
 }
 
 /// An action argument, checked.
 pub fn action(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
-    match count("action", obj)? as usize {
-        a if a < N_ACTIONS => Ok(a),
-        a => Err(invalid("action", format!("expected 0..{}, got {a}", N_ACTIONS - 1))),
-    }
+    index("action", obj, N_ACTIONS, |a| {
+        format!("expected 0..{}, got {a}", N_ACTIONS - 1)
+    })
 }
 
-/// A free cell argument of `map`, checked: its index, or its (x, y).
+/// What a free cell argument may be.
+const CELL: &str = "a free cell's index or its (x, y)";
+
+/// A free cell argument of `map`, checked: its index, or its (x, y) (a tuple, a list or a
+/// numpy array of two whole numbers).
 pub fn free_cell(map: &sef::env::Map, what: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
-    if obj.is_instance_of::<PyTuple>() || obj.is_instance_of::<PyList>() {
-        if obj.len()? != 2 {
-            let given = obj.repr().map_or_else(|_| "?".to_string(), |r| r.to_string());
-            return Err(invalid(
-                what,
-                format!("expected a free cell's index or its (x, y), got {given}"),
-            ));
+    // A wrong type says what a cell may be, not only "a whole number".
+    let typed = |e: PyErr, expected: &str| {
+        if e.is_instance_of::<PyTypeError>(obj.py()) {
+            wrong(what, expected, obj)
+        } else {
+            e
         }
-        let (x, y) = (whole(what, &obj.get_item(0)?)?, whole(what, &obj.get_item(1)?)?);
+    };
+    let array = obj.cast::<PyUntypedArray>().ok();
+    if array.as_ref().is_some_and(|a| a.ndim() > 1) {
+        return Err(wrong(what, CELL, obj));
+    }
+    let pair =
+        obj.is_instance_of::<PyTuple>() || obj.is_instance_of::<PyList>() || array.is_some_and(|a| a.ndim() == 1);
+    if pair {
+        if obj.len()? != 2 {
+            return Err(wrong(what, CELL, obj));
+        }
+        let coordinate = |i: usize| whole(what, &obj.get_item(i)?).map_err(|e| typed(e, "(x, y) of two whole numbers"));
+        let (x, y) = (coordinate(0)?, coordinate(1)?);
         let cell = usize::try_from(x)
             .ok()
             .zip(usize::try_from(y).ok())
             .and_then(|(x, y)| map.cell_at(sef::env::Pos::new(x, y)));
         return cell.ok_or_else(|| invalid(what, format!("({x}, {y}) is not a free cell of map {}", map.name)));
     }
-    let c = count(what, obj)? as usize;
-    if c >= map.cells.len() {
-        return Err(invalid(
-            what,
-            format!("map {} has free cells 0..{}, not {c}", map.name, map.cells.len() - 1),
-        ));
-    }
-    Ok(c)
+    index(what, obj, map.cells.len(), |c| {
+        format!("map {} has free cells 0..{}, not {c}", map.name, map.cells.len() - 1)
+    })
+    .map_err(|e| typed(e, CELL))
 }

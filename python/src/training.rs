@@ -13,7 +13,7 @@ use sef::{Backend, Method};
 use crate::background::{self, Figures};
 use crate::errors::{OrRaise, err, guard};
 use crate::run::Run;
-use crate::values::{count, name, path, shipped, size};
+use crate::values::{count, flag, name, path, shipped, size};
 
 /// The folders that calls in this process are training: the library's lock tells another
 /// process from this one only by PID, and a second call on one of these folders comes from
@@ -114,13 +114,17 @@ fn train_in(
 /// run.toml, curves.csv, zmaps.csv, checkpoint/); the same arguments give the same files.
 /// Arguments left None take the config's values (`config`: a TOML file or a dict of its
 /// keys; else the defaults), as the CLI's flags do.
+/// `force` defaults to False (None stands for the default).
 #[pyfunction]
-#[pyo3(signature = (map=None, method=None, rollouts=None, iterations=None, seed=None, out=None, config=None, threads=None, progress=None, *, backend=None, checkpoint_every=None, force=false))]
+#[pyo3(
+    signature = (map=None, method=None, rollouts=None, iterations=None, seed=None, out=None, config=None, threads=None, progress=None, *, backend=None, checkpoint_every=None, force=None),
+    text_signature = "(map=None, method=None, rollouts=None, iterations=None, seed=None, out=None, config=None, threads=None, progress=None, *, backend=None, checkpoint_every=None, force=False)"
+)]
 #[allow(clippy::too_many_arguments)]
 pub fn train(
     py: Python<'_>,
     map: Option<&Bound<'_, PyAny>>,
-    method: Option<&str>,
+    method: Option<&Bound<'_, PyAny>>,
     rollouts: Option<&Bound<'_, PyAny>>,
     iterations: Option<&Bound<'_, PyAny>>,
     seed: Option<&Bound<'_, PyAny>>,
@@ -128,13 +132,15 @@ pub fn train(
     config: Option<&Bound<'_, PyAny>>,
     threads: Option<&Bound<'_, PyAny>>,
     progress: Option<&Bound<'_, PyAny>>,
-    backend: Option<&str>,
+    backend: Option<&Bound<'_, PyAny>>,
     checkpoint_every: Option<&Bound<'_, PyAny>>,
-    force: bool,
+    force: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Run> {
     guard(|| {
+        let force = force.map(|f| flag("force", f)).transpose()?.unwrap_or(false);
+        let maps = "a shipped map's name (sef.maps.NAMES) or a path (str or os.PathLike)";
         let overrides = Overrides {
-            map: map.map(|m| path("map", &shipped("sef.maps", m)?)).transpose()?,
+            map: map.map(|m| shipped("map", "sef.maps", maps, m)).transpose()?,
             method: method.map(|m| name::<Method>("method", m)).transpose()?,
             rollouts: size("rollouts", rollouts)?,
             iterations: size("iterations", iterations)?,
@@ -167,7 +173,7 @@ pub fn resume(
     py: Python<'_>,
     path: &Bound<'_, PyAny>,
     iterations: Option<&Bound<'_, PyAny>>,
-    backend: Option<&str>,
+    backend: Option<&Bound<'_, PyAny>>,
     threads: Option<&Bound<'_, PyAny>>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Run> {
@@ -199,9 +205,10 @@ fn exists(dir: &Path) -> PyResult<()> {
 /// than the run trained on.
 #[pyfunction]
 #[pyo3(signature = (path, *, backend=None))]
-pub fn load(py: Python<'_>, path: &Bound<'_, PyAny>, backend: Option<&str>) -> PyResult<Run> {
+pub fn load(py: Python<'_>, path: &Bound<'_, PyAny>, backend: Option<&Bound<'_, PyAny>>) -> PyResult<Run> {
     guard(|| {
-        let dir = crate::values::path("path", &shipped("sef.models", path)?)?;
+        let models = "a shipped model's name (sef.models.NAMES) or a path (str or os.PathLike)";
+        let dir = shipped("path", "sef.models", models, path)?;
         let backend = backend.map(|b| name::<Backend>("backend", b)).transpose()?;
         exists(&dir)?;
         let run = py

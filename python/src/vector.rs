@@ -15,7 +15,7 @@ use crate::episodes::Episodes;
 use crate::errors::{guard, invalid};
 use crate::map::map_from_state;
 use crate::settings::{ENV_KEYS, Settings, free_cell};
-use crate::values::count;
+use crate::values::{count, positive};
 
 /// What one step of every slot returns: next cells, rewards, terminated, truncated, and
 /// the info's positions and distances.
@@ -77,18 +77,7 @@ impl VectorWorld {
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         guard(|| {
-            let copies = match copies {
-                None => 1,
-                Some(c) => match c.extract::<i128>()? {
-                    n if n >= 1 => usize::try_from(n).map_err(|_| invalid("copies", format!("{n} is too many")))?,
-                    n => {
-                        return Err(invalid(
-                            "copies",
-                            format!("expected a whole number of at least 1, got {n}"),
-                        ));
-                    }
-                },
-            };
+            let copies = copies.map(|c| positive("copies", c)).transpose()?.unwrap_or(1);
             let settings = Settings::new(map, settings, ENV_KEYS)?;
             let tasks = settings.tasks()?;
             let slots: Vec<Episodes> = (0..copies).flat_map(|_| tasks.iter().cloned()).collect();
@@ -174,12 +163,12 @@ impl VectorWorld {
         })
     }
 
-    /// One action per slot (an int array): next cells, rewards, terminated, truncated. A
+    /// One action per slot (an int64 array, any strides): next cells, rewards, terminated, truncated. A
     /// slot whose episode ended at the last step restarts instead (its action ignored,
     /// reward 0, not ended).
     fn step<'py>(&mut self, py: Python<'py>, actions: PyReadonlyArray1<'py, i64>) -> PyResult<Step<'py>> {
         guard(|| {
-            let actions = actions.as_slice()?;
+            let actions = actions.as_array();
             let n = self.slots.len();
             if actions.len() != n {
                 return Err(invalid(

@@ -55,6 +55,11 @@ impl TaskWorld {
         })
     }
 
+    /// A start argument (a free cell or its (x, y)), checked: its cell.
+    fn start(&self, start: &Bound<'_, PyAny>) -> PyResult<usize> {
+        guard(|| free_cell(&self.episodes.map, "start", start))
+    }
+
     /// One action: (next cell, reward, terminated at the task's goal, truncated at the
     /// action limit).
     fn step(&mut self, action_: &Bound<'_, PyAny>) -> PyResult<(usize, f32, bool, bool)> {
@@ -130,6 +135,13 @@ impl TaskWorld {
     }
 }
 
+/// A seed argument (`GridWorld.reset(seed=...)`), checked as every seed is: a whole number
+/// in 0..2**64.
+#[pyfunction]
+pub fn _seed(seed: &Bound<'_, PyAny>) -> PyResult<u64> {
+    guard(|| count("seed", seed))
+}
+
 /// A [`TaskWorld`] from its pickled state.
 #[pyfunction]
 pub fn _task_world(state: &Bound<'_, PyAny>) -> PyResult<TaskWorld> {
@@ -182,6 +194,23 @@ pub fn replay<'py>(
         rules.max_steps = rules.max_steps.min(actions.len());
         let mut next = actions.iter();
         let ep = sef::rollout::run_episode(&map, &rules, task, start, |_| *next.next().expect("an action per step"));
+        // Actions after the episode's end would be dropped without a word: refused.
+        if ep.actions.len() < actions.len() {
+            let why = if ep.terminated {
+                "at the task's goal".to_string()
+            } else {
+                format!("at the action limit, max_steps = {}", c.max_steps)
+            };
+            return Err(invalid(
+                "actions",
+                format!(
+                    "the episode ended after {} of the {} actions given ({why}); give at most {}",
+                    ep.actions.len(),
+                    actions.len(),
+                    ep.actions.len()
+                ),
+            ));
+        }
         let d = PyDict::new(py);
         let states: Vec<i64> = ep.states.iter().map(|&s| s as i64).collect();
         let taken: Vec<i64> = ep.actions.iter().map(|&a| a as i64).collect();

@@ -91,7 +91,9 @@ def test_dynamics_equal_the_engine(max_steps):
             for seed in range(15):
                 actions = rng.integers(0, 8, size=max_steps).tolist()
                 states, rewards, terminated, truncated = episode(env, seed, actions)
-                ref = sef.replay(m, task, states[0], actions, max_steps=max_steps, step_reward=-0.02, goal_reward=2.0)
+                # The actions the episode took (replay refuses any after its end).
+                taken = actions[: len(rewards)]
+                ref = sef.replay(m, task, states[0], taken, max_steps=max_steps, step_reward=-0.02, goal_reward=2.0)
                 assert states == ref["states"].tolist()
                 np.testing.assert_array_equal(np.float32(rewards), ref["rewards"])
                 assert terminated == ref["terminated"]

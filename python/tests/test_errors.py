@@ -106,7 +106,7 @@ def test_map_and_environment_refusals(tmp_path):
     m = env.map
     x, y = (int(v) for v in m.cells[5])
     assert sef.replay(path, 0, (x, y), [0])["states"][0] == 5
-    with pytest.raises(TypeError, match="start: expected a whole number, got 'a'"):
+    with pytest.raises(TypeError, match=r"start: expected a free cell's index or its \(x, y\), got str 'a'"):
         env.reset(options={"start": "a"})
     assert "rollouts: not a setting" in refused(ValueError, lambda: sef.replay(path, 0, 0, [1], rollouts=3))
     assert "rollout: not a setting of this environment; expected one of config, max_steps" in refused(
