@@ -5,9 +5,9 @@
 //! or empty folder, or one of the kind it writes; any other kind is refused, naming the
 //! kind found and what to do, before anything is written. Nothing new goes inside a folder
 //! sef wrote, but an experiment's own cells. Folders written before sef kept the record are
-//! recognised by the files only sef writes (`cells.toml`, `run.toml`, a checkpoint's
-//! `meta.json`, a report.md with sef's heading); any other folder with files in it is not
-//! sef's, and is refused.
+//! recognised by files only sef writes together (`cells.toml` with `experiment.toml`, a
+//! checkpoint's `meta.json` with `nets/`, `run.toml` with `config.toml`, a report.md with
+//! sef's heading); any other folder with files in it is not sef's, and is refused.
 
 use std::path::{Path, PathBuf};
 
@@ -140,21 +140,23 @@ fn recorded(dir: &Path) -> Result<Option<Kind>> {
     Ok(Some(record.kind))
 }
 
-/// The kind of an unrecorded folder by the files only sef writes: an experiment's
-/// `cells.toml`, a checkpoint's `meta.json`, a run's `run.toml` or `checkpoint/meta.json`
-/// (an export: without optimizer state or curves beside it), a report's `report.md` with
-/// sef's heading. A `config.toml` or pictures alone may be anybody's.
+/// The kind of an unrecorded folder by the files only sef writes, in pairs so that one
+/// file of a common name (a `meta.json` of another tool's, in a folder around) makes no sef
+/// folder: an experiment's `cells.toml` and `experiment.toml`, a checkpoint's `meta.json`
+/// and `nets/`, a run's `checkpoint/` (an export: without optimizer state or curves beside
+/// it) or its `run.toml` and `config.toml`, a report's `report.md` with sef's heading.
 fn recognised(dir: &Path) -> Option<Kind> {
     let file = |name: &str| dir.join(name).is_file();
-    if file(crate::provenance::EXPERIMENT_RECORD) {
+    let checkpoint = |d: &Path| d.join("meta.json").is_file() && d.join("nets").is_dir();
+    if file(crate::provenance::EXPERIMENT_RECORD) && file("experiment.toml") {
         Some(Kind::Experiment)
-    } else if file("meta.json") {
+    } else if checkpoint(dir) {
         Some(Kind::Checkpoint)
-    } else if file("checkpoint/meta.json") {
+    } else if checkpoint(&dir.join("checkpoint")) {
         // A run writes its curves before its first checkpoint; an export keeps them inside.
         let export = !dir.join("checkpoint/optim").exists() && !file(<CurveRow<f32> as Table>::FILE);
         Some(if export { Kind::Export } else { Kind::Run })
-    } else if file(crate::provenance::RUN_RECORD) {
+    } else if file(crate::provenance::RUN_RECORD) && file("config.toml") {
         Some(Kind::Run)
     } else if sef_report(&dir.join("report.md")) {
         Some(Kind::Report)

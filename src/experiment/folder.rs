@@ -65,6 +65,32 @@ pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
     };
     let exp_path = out.join("experiment.toml");
     let folder = out.display();
+    // The folder's two records are written together; where they disagree on what no run
+    // can tell (the name, the iterations, the grid), one was edited by hand.
+    if let (Some(record), Some(held)) = (&old, read_held(&exp_path)?) {
+        let grid: Vec<String> = held.cells().iter().map(Cell::name).collect();
+        let mut differ = Vec::new();
+        if held.name != record.name {
+            differ.push(format!("name: {} -> {}", record.name, held.name));
+        }
+        if held.iterations != record.iterations {
+            differ.push(format!("iterations: {} -> {}", record.iterations, held.iterations));
+        }
+        if !record.grid.is_empty() && grid != record.grid {
+            differ.push("the grid".to_string());
+        }
+        if !differ.is_empty() {
+            return Err(Error::invalid(
+                folder.to_string(),
+                format!(
+                    "its {} and {} disagree ({}; cells.toml's value -> experiment.toml's): one of them was edited by hand; restore it before running into this folder, or add --force to move it aside and start afresh",
+                    "experiment.toml",
+                    EXPERIMENT_RECORD,
+                    differ.join(", ")
+                ),
+            ));
+        }
+    }
     let Some(mut merged) = old else {
         kind::mark(out, Kind::Experiment)?;
         write_atomic(&exp_path, held_text(cfg, out).as_bytes())?;

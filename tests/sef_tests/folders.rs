@@ -386,6 +386,22 @@ fn a_users_folder_is_never_taken_for_sefs() {
             assert_unchanged(&dir, &before, &text(&o));
         }
     }
+    // Another tool's file of a name sef uses, in a folder around: no sef folder.
+    std::fs::create_dir_all(root.join("tool")).unwrap();
+    std::fs::write(root.join("tool/meta.json"), "{}").unwrap();
+    std::fs::write(root.join("tool/run.toml"), "").unwrap();
+    ok(&[
+        "train",
+        "--quiet",
+        "--map",
+        &map,
+        "--rollouts",
+        "2",
+        "--iterations",
+        "2",
+        "--out",
+        &s(&root.join("tool/run")),
+    ]);
     // A report into a folder it reports on, which holds a report.md of the user's.
     copy_dir(&f.run, &root.join("notes/r1"));
     let o = sef(&["report", &s(&root.join("notes"))]);

@@ -829,6 +829,20 @@ fn a_hand_edited_cells_toml_is_named_key_by_key_and_the_runs_own_records_are_rea
         assert!(err.contains(named) && err.contains("undo the edit"), "{err}");
         assert_eq!(read(&cells), edited);
     }
+    // What no run can tell (the iterations, the name, the grid): the two records' word
+    // against each other, named as an edit of one of them, and a rerun refused.
+    for (key, value, named) in [
+        ("iterations", "5", "iterations: 5 -> 3"),
+        ("name", "\"renamed\"", "name: renamed -> small"),
+    ] {
+        let edited = line(key, value);
+        std::fs::write(&cells, &edited).unwrap();
+        let report = experiment::report(std::slice::from_ref(&exp), &exp, &sef::Stop::new()).unwrap();
+        assert!(warned(&report, &["disagree", named]), "{named}: {:?}", report.warnings);
+        let err = run_all(&cfg, &exp).unwrap_err().to_string();
+        assert!(err.contains("disagree") && err.contains(named), "{err}");
+        assert_eq!(read(&cells), edited);
+    }
     std::fs::write(&cells, &intact).unwrap();
     assert!(run_all(&cfg, &exp).unwrap().done.is_empty());
 }
