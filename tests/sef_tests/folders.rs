@@ -53,6 +53,31 @@ fn ok(args: &[&str]) {
     assert!(o.status.success(), "sef {}: {}", args.join(" "), text(&o));
 }
 
+/// `sef train` of a small fresh run on `map` into `out`, with `extra` flags.
+fn fresh(map: &str, extra: &[&str], out: &str) -> Vec<String> {
+    let mut args: Vec<String> = ["train", "--quiet", "--map", map, "--rollouts", "2", "--iterations", "2"]
+        .iter()
+        .chain(extra)
+        .map(|a| a.to_string())
+        .collect();
+    args.extend(["--out".to_string(), out.to_string()]);
+    args
+}
+
+/// [`sef`] of owned arguments.
+fn sef_of(args: &[String]) -> std::process::Output {
+    sef(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+/// [`ok`] of owned arguments.
+fn ok_of(args: &[String]) {
+    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+}
+
+fn owned(args: &[&str]) -> Vec<String> {
+    args.iter().map(|a| a.to_string()).collect()
+}
+
 /// The folders sef writes (under `kinds/`: one of each kind, and a folder of other files),
 /// made once, with the run, map and experiment config the commands use.
 struct Fixtures {
@@ -122,37 +147,8 @@ fn commands(f: &Fixtures) -> Vec<(&'static str, Vec<String>)> {
     let map = f.map.clone();
     let v = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     vec![
-        (
-            "a training run",
-            v(&[
-                "train",
-                "--quiet",
-                "--map",
-                &map,
-                "--rollouts",
-                "2",
-                "--iterations",
-                "2",
-                "--out",
-                "{out}",
-            ]),
-        ),
-        (
-            "a training run",
-            v(&[
-                "train",
-                "--quiet",
-                "--map",
-                &map,
-                "--rollouts",
-                "2",
-                "--iterations",
-                "2",
-                "--force",
-                "--out",
-                "{out}",
-            ]),
-        ),
+        ("a training run", fresh(&map, &[], "{out}")),
+        ("a training run", fresh(&map, &["--force"], "{out}")),
         (
             "a training run",
             v(&["train", "--quiet", "--resume", "{out}", "--iterations", "4"]),
@@ -298,19 +294,7 @@ fn a_folder_is_the_same_folder_by_any_name() {
             std::os::unix::fs::symlink(kinds.join(name), kinds.join("link")).unwrap();
         }
         let out = s(&kinds.join(out));
-        ok(&[
-            "train",
-            "--quiet",
-            "--map",
-            &map,
-            "--rollouts",
-            "2",
-            "--iterations",
-            "2",
-            "--force",
-            "--out",
-            &out,
-        ]);
+        ok_of(&fresh(&map, &["--force"], &out));
         assert!(kinds.join(format!("{name}.old-1")).join("run.toml").is_file(), "{name}");
     }
     assert!(
@@ -353,34 +337,13 @@ fn a_users_folder_is_never_taken_for_sefs() {
         std::fs::write(dir.join(file), "mine\n").unwrap();
         let before = snapshot(&dir);
         for args in [
-            vec![
-                "train",
-                "--quiet",
-                "--map",
-                &map,
-                "--rollouts",
-                "2",
-                "--iterations",
-                "2",
-                "--out",
-            ],
-            vec![
-                "train",
-                "--quiet",
-                "--map",
-                &map,
-                "--rollouts",
-                "2",
-                "--iterations",
-                "2",
-                "--force",
-                "--out",
-            ],
-            vec!["report", &run, "--out"],
-            vec!["map", "show", &map, "--out"],
-            vec!["export", "--checkpoint", &run, "--out"],
+            fresh(&map, &[], &s(&dir)),
+            fresh(&map, &["--force"], &s(&dir)),
+            owned(&["report", &run, "--out", &s(&dir)]),
+            owned(&["map", "show", &map, "--out", &s(&dir)]),
+            owned(&["export", "--checkpoint", &run, "--out", &s(&dir)]),
         ] {
-            let o = sef(&[args.as_slice(), &[&s(&dir)]].concat());
+            let o = sef_of(&args);
             assert!(!o.status.success(), "{folder}: {}", text(&o));
             assert!(text(&o).contains("holds files sef did not write"), "{}", text(&o));
             assert_unchanged(&dir, &before, &text(&o));
@@ -390,18 +353,7 @@ fn a_users_folder_is_never_taken_for_sefs() {
     std::fs::create_dir_all(root.join("tool")).unwrap();
     std::fs::write(root.join("tool/meta.json"), "{}").unwrap();
     std::fs::write(root.join("tool/run.toml"), "").unwrap();
-    ok(&[
-        "train",
-        "--quiet",
-        "--map",
-        &map,
-        "--rollouts",
-        "2",
-        "--iterations",
-        "2",
-        "--out",
-        &s(&root.join("tool/run")),
-    ]);
+    ok_of(&fresh(&map, &[], &s(&root.join("tool/run"))));
     // A report into a folder it reports on, which holds a report.md of the user's.
     copy_dir(&f.run, &root.join("notes/r1"));
     let o = sef(&["report", &s(&root.join("notes"))]);
@@ -451,19 +403,7 @@ fn a_run_stopped_before_its_first_checkpoint_says_there_is_nothing_to_continue()
     std::fs::write(run.join(".sef.lock"), "999999").unwrap();
     let before = snapshot(&run);
     let s = run.display().to_string();
-    let fresh = [
-        "train",
-        "--quiet",
-        "--map",
-        &f.map,
-        "--rollouts",
-        "2",
-        "--iterations",
-        "2",
-        "--out",
-        &s,
-    ];
-    let o = sef(&fresh);
+    let o = sef_of(&fresh(&f.map, &[], &s));
     assert!(
         !o.status.success() && text(&o).contains("stopped before its first checkpoint"),
         "{}",
@@ -477,7 +417,7 @@ fn a_run_stopped_before_its_first_checkpoint_says_there_is_nothing_to_continue()
     );
     assert!(text(&o).contains("--force"), "{}", text(&o));
     assert_unchanged(&run, &before, &text(&o));
-    ok(&[&fresh[..], &["--force"]].concat());
+    ok_of(&fresh(&f.map, &["--force"], &s));
     assert!(run.join("checkpoint/meta.json").is_file());
 }
 
@@ -529,18 +469,7 @@ fn links_plain_folders_and_damaged_checkpoints_at_the_edges() {
     std::fs::create_dir(&claimed).unwrap();
     std::fs::copy(kinds.join("run/.sef-folder"), claimed.join(".sef-folder")).unwrap();
     std::fs::write(claimed.join("config.toml"), "mine").unwrap();
-    let o = sef(&[
-        "train",
-        "--quiet",
-        "--map",
-        &map,
-        "--rollouts",
-        "2",
-        "--iterations",
-        "2",
-        "--out",
-        &s(&claimed),
-    ]);
+    let o = sef_of(&fresh(&map, &[], &s(&claimed)));
     assert!(!o.status.success(), "{}", text(&o));
     assert_eq!(std::fs::read_to_string(claimed.join("config.toml")).unwrap(), "mine");
     // A `checkpoint` that is a file, or a link to nowhere, is damage: the previous one is not

@@ -1007,40 +1007,22 @@ fn messages_a_user_pastes_are_shell_words_and_a_file_is_named_as_one() {
         .unwrap();
     assert!(pasted.success(), "the hint's path does not paste: {quoted}");
     // A relative name that starts with `-` pastes as a path, not an option.
-    let o = sef_command()
-        .current_dir(dir.path())
-        .args([
-            "train",
-            "--quiet",
-            "--config",
-            config.to_str().unwrap(),
-            "--iterations",
-            "1",
-            "--out=-run",
-        ])
-        .output()
-        .unwrap();
+    let in_dir = |args: &[&str]| sef_command().current_dir(dir.path()).args(args).output().unwrap();
+    let fresh = [
+        "train",
+        "--quiet",
+        "--config",
+        config.to_str().unwrap(),
+        "--iterations",
+        "1",
+        "--out=-run",
+    ];
+    let o = in_dir(&fresh);
     assert!(o.status.success(), "{}", text(&o));
-    let o = sef_command()
-        .current_dir(dir.path())
-        .args([
-            "train",
-            "--quiet",
-            "--config",
-            config.to_str().unwrap(),
-            "--iterations",
-            "1",
-            "--out=-run",
-        ])
-        .output()
-        .unwrap();
+    let o = in_dir(&fresh);
     assert!(text(&o).contains("sef train --resume ./-run`"), "{}", text(&o));
     // Resumed, a run says what this call trained.
-    let o = sef_command()
-        .current_dir(dir.path())
-        .args(["train", "--quiet", "--resume", "./-run", "--iterations", "3"])
-        .output()
-        .unwrap();
+    let o = in_dir(&["train", "--quiet", "--resume", "./-run", "--iterations", "3"]);
     assert!(
         text(&o).contains("for 2 iterations from iteration 1 to 3"),
         "{}",
