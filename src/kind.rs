@@ -230,8 +230,11 @@ fn check_as(dir: &Path, kind: Kind, writer: Writer) -> Result<Held> {
     match &found {
         Held::Is(k) if *k == kind => {}
         Held::Is(k) => return Err(another_kind(dir, *k, kind)),
-        Held::Foreign(name) => return Err(not_sefs(dir, name, kind)),
-        Held::Nothing => {}
+        // Inside a folder sef wrote, that is what to say (a checkpoint's `nets/`).
+        Held::Foreign(name) if writer == Writer::Continuing || around(dir)?.is_none() => {
+            return Err(not_sefs(dir, name, kind));
+        }
+        Held::Foreign(_) | Held::Nothing => {}
     }
     if writer == Writer::Continuing {
         return Ok(found);
@@ -253,6 +256,9 @@ fn check_as(dir: &Path, kind: Kind, writer: Writer) -> Result<Held> {
                 ),
             ));
         }
+    }
+    if let Held::Foreign(name) = &found {
+        return Err(not_sefs(dir, name, kind));
     }
     Ok(found)
 }

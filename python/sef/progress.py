@@ -100,6 +100,9 @@ def _callback(progress: Callable[..., object]) -> Callback:
 def display(progress: object, what: str) -> Iterator[Optional[Callback]]:
     """The callback for a ``progress`` argument: None or True, the display; False, none; a
     callable, itself. Anything else is refused before any work starts."""
+    if type(progress).__name__ == "bool" and type(progress).__module__ == "numpy":
+        # numpy's bools are flags too.
+        progress = bool(progress)
     if progress is False:
         yield None
         return

@@ -81,7 +81,7 @@ impl<T> Reporter<T> {
 /// ([`sef::cpu::threads`]), with a Python warning when it asked for more.
 pub fn threads(py: Python<'_>, asked: Option<usize>) -> PyResult<usize> {
     if asked == Some(0) {
-        return Err(invalid("threads", "must be at least 1"));
+        return Err(invalid("threads", "expected a whole number of at least 1, got 0"));
     }
     let (n, cores) = sef::cpu::threads(asked);
     if let Some(asked) = asked.filter(|&a| a > cores) {

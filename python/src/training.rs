@@ -13,7 +13,7 @@ use sef::{Backend, Method};
 use crate::background::{self, Figures};
 use crate::errors::{OrRaise, err, guard};
 use crate::run::Run;
-use crate::values::{count, flag, name, path, shipped, size};
+use crate::values::{flag, name, path, run_seed, shipped, size};
 
 /// The folders that calls in this process are training: the library's lock tells another
 /// process from this one only by PID, and a second call on one of these folders comes from
@@ -144,7 +144,7 @@ pub fn train(
             method: method.map(|m| name::<Method>("method", m)).transpose()?,
             rollouts: size("rollouts", rollouts)?,
             iterations: size("iterations", iterations)?,
-            seed: seed.map(|s| count("seed", s)).transpose()?,
+            seed: seed.map(run_seed).transpose()?,
             backend: backend.map(|b| name::<Backend>("backend", b)).transpose()?,
             checkpoint_every: size("checkpoint_every", checkpoint_every)?,
         };

@@ -128,6 +128,22 @@ pub fn count(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<u64> {
     })
 }
 
+/// A training run's seed: a [`count`] that its config (TOML, whose integers are 64-bit
+/// signed) can hold.
+pub fn run_seed(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    let n = count("seed", obj)?;
+    if n > i64::MAX as u64 {
+        return Err(invalid(
+            "seed",
+            format!(
+                "expected a whole number of at most {} (a run's config is TOML, whose integers are 64-bit signed), got {n}",
+                i64::MAX
+            ),
+        ));
+    }
+    Ok(n)
+}
+
 /// An index in 0..n (a task, a cell, an action): `out_of_range(k)` says why another whole
 /// number `k` is none (the real range).
 pub fn index(
@@ -214,7 +230,14 @@ pub fn name<T: serde::de::DeserializeOwned>(what: &str, obj: &Bound<'_, PyAny>) 
         let expected = names.map_or_else(|| "a str".to_string(), |n| format!("a str, {n}"));
         return Err(wrong(what, &expected, obj));
     }
-    from(&text(what, "a str", obj)?).map_err(|m| invalid(what, m))
+    let given = text(what, "a str", obj)?;
+    from(&given).map_err(|m| {
+        // serde's "unknown variant `x`, expected one of ...", in sef's words.
+        match m.split_once(", expected ") {
+            Some((_, names)) => invalid(what, format!("expected {names}, got '{given}'")),
+            None => invalid(what, m),
+        }
+    })
 }
 
 /// A training config: the defaults (None), a TOML file (a path), or a dict of the same

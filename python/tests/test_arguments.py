@@ -199,3 +199,21 @@ def test_ranges_are_the_real_ones():
     refused(lambda: env.step(-1), "action: expected 0..7, got -1", sef.InvalidInputError)
     refused(lambda: env.step(10**30), "action: expected 0..7, got 1000000000000000000000000000000",
             sef.InvalidInputError)
+
+
+def test_a_final_probes_findings(tmp_path):
+    out = tmp_path / "r"
+    # A training seed is what its TOML config holds, and the message says so.
+    refused(lambda: sef.train(map=M, iterations=1, seed=2**63, out=out), "seed: expected a whole number of at most "
+            "9223372036854775807", exc=sef.InvalidInputError)
+    assert not out.exists()
+    # Names are said in sef's words, not serde's.
+    message = refused(lambda: sef.train(map=M, method="zz", out=out), "method: expected one of", sef.InvalidInputError)
+    assert "variant" not in message and "'zz'" in message
+    # threads=0 says what was given.
+    refused(lambda: sef.train(map=M, iterations=1, threads=0, out=out), "threads: expected a whole number of at "
+            "least 1, got 0", exc=sef.InvalidInputError)
+    assert not out.exists()
+    # numpy's bools are flags for progress too.
+    run = sef.train(map=M, rollouts=2, iterations=1, seed=2**63 - 1, out=out, progress=np.bool_(False))
+    assert run.iteration == 1

@@ -26,7 +26,7 @@ use crate::error::{Error, Result, read_text};
 use crate::files::{Staged, create_dir, fingerprint, previous, replace_dir, swap_dir, write_atomic};
 use crate::kind::{self, Kind};
 use crate::method::Method;
-use crate::provenance::RUN_RECORD;
+use crate::provenance::{RUN_RECORD, RunRecord};
 use crate::stop::Stop;
 
 /// Bumped whenever the layout changes; newer checkpoints are refused, not misread. Format 3
@@ -100,7 +100,12 @@ fn check_listing(dir: &Path, stamps: &BTreeMap<String, Stamp>) -> Result<()> {
         for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?.flatten() {
             let name = format!("{prefix}{}", e.file_name().to_string_lossy());
             if e.path().is_dir() {
+                let before = out.len();
                 walk(&e.path(), &format!("{name}/"), out)?;
+                if out.len() == before {
+                    // A folder with no file in it is no file the record stamps either.
+                    out.push(format!("{name}/"));
+                }
             } else if name != "meta.json" {
                 out.push(name);
             }
@@ -514,6 +519,20 @@ pub fn load_with(path: &Path, backend: Option<Backend>) -> Result<Run> {
         })?;
     }
     let mut run = Run::with_agent(config, map, agent, start_table)?;
+    // The run folder's record beside the checkpoint names the run it holds.
+    let folder = if dir == path { path.parent() } else { Some(path) };
+    if let Some(record) = folder.map(RunRecord::load).transpose()?.flatten()
+        && record.id != run.identity().id
+    {
+        return Err(Error::invalid(
+            dir.display().to_string(),
+            format!(
+                "holds run {} but the folder's {RUN_RECORD} records run {}: the checkpoint is another run's (copied in whole?); put back the run's own",
+                run.identity().id,
+                record.id
+            ),
+        ));
+    }
     run.resumable = meta.optimizer_state;
     run.iteration = meta.iteration;
     run.env_steps = meta.env_steps;

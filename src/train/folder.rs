@@ -9,7 +9,7 @@ use crate::config::TrainConfig;
 use crate::error::{Error, Result};
 use crate::files::{FolderLock, check_not_busy, lock_folder, move_aside, resolved, shell_quoted};
 use crate::kind::{self, Held, Kind};
-use crate::provenance::{Identity, RUN_RECORD, RunRecord, changed_keys};
+use crate::provenance::{Identity, RUN_RECORD, changed_keys};
 
 /// Makes `out` ready for a fresh run and locks it. It must be new, empty or a run's folder
 /// ([`kind::check`]: any other kind is refused before anything is written). A folder that
@@ -139,17 +139,6 @@ pub fn resume_in(folder: &FolderLock, iterations: Option<usize>, backend: Option
         config.iterations = on_disk.iterations;
         config.backend = on_disk.backend;
         config.checkpoint_every = on_disk.checkpoint_every;
-    }
-    if let Some(record) = RunRecord::load(dir)?
-        && record.id != trained.id
-    {
-        return Err(Error::invalid(
-            dir.join(RUN_RECORD).display().to_string(),
-            format!(
-                "records run {} but the checkpoint of {at} is run {}: the folder holds files of different runs",
-                record.id, trained.id
-            ),
-        ));
     }
     config.iterations = iterations.unwrap_or(config.iterations);
     config.backend = backend.unwrap_or(config.backend);

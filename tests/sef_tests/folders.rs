@@ -261,6 +261,7 @@ fn nothing_new_goes_inside_a_folder_sef_wrote() {
             "export/new",
             "pictures/new",
             "run/checkpoint/new",
+            "run/checkpoint/nets",
             "link/new",
             "foreign/../run/new",
         ] {
@@ -278,7 +279,7 @@ fn nothing_new_goes_inside_a_folder_sef_wrote() {
             assert_unchanged(&case, &before, &output);
         }
     }
-    assert_eq!(tried, 8 * 11);
+    assert_eq!(tried, 8 * 12);
 }
 
 #[test]

@@ -1102,6 +1102,21 @@ fn a_checkpoint_refuses_a_file_copied_in_from_another_run_naming_it() {
             Box::new(|t: &Path| std::fs::write(t.join("checkpoint/notes.txt"), "x").unwrap()),
         ),
         (
+            "emptydir",
+            "extra/",
+            Box::new(|t: &Path| std::fs::create_dir(t.join("checkpoint/extra")).unwrap()),
+        ),
+        // A whole checkpoint of another run (seed 5) in this run's folder.
+        (
+            "swapped",
+            "checkpoint",
+            Box::new(|t: &Path| {
+                let b = t.parent().unwrap().join("b");
+                std::fs::remove_dir_all(t.join("checkpoint")).unwrap();
+                copy_dir(&b.join("checkpoint"), &t.join("checkpoint"));
+            }),
+        ),
+        (
             "iteration",
             "meta.json",
             Box::new(|t: &Path| edit(t, "\"iteration\": 2", "\"iteration\": 1")),
