@@ -47,7 +47,12 @@ pub fn record(cfg: &ExperimentConfig) -> Result<ExperimentRecord> {
 /// Several processes may bind at once (shards of one array): the check and the write are one
 /// step under a lock, so the first writer wins and the others check against it.
 pub fn bind(cfg: &ExperimentConfig, out: &Path) -> Result<()> {
+    // The folder, and every cell's folder, may take what they will hold, before the records
+    // claim the cells.
     kind::check(out, Kind::Experiment)?;
+    for cell in cfg.cells() {
+        kind::check_cell(&out.join(cell.name()))?;
+    }
     let new = record(cfg)?;
     create_dir(out)?;
     let _lock = lock_file(&out.join(CELLS_LOCK))?;

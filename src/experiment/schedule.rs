@@ -46,13 +46,8 @@ pub struct Ran {
 /// process is training is left to it ([`Error::Busy`] once the others are done). After a
 /// Ctrl-C no further cell starts.
 pub fn run(cfg: &ExperimentConfig, out: &Path, jobs: usize, shard: Shard, progress: bool, stop: &Stop) -> Result<Ran> {
-    // Every cell's folder may take its run, before the folder's records claim the cells.
-    crate::kind::check(out, crate::kind::Kind::Experiment)?;
-    let cells = shard.select(cfg.cells());
-    for cell in &cells {
-        crate::kind::check_cell(&out.join(cell.name()))?;
-    }
     bind(cfg, out)?;
+    let cells = shard.select(cfg.cells());
     let pending: Vec<Cell> = cells
         .into_iter()
         .filter(|c| completed(&out.join(c.name())) < cfg.iterations)
